@@ -46,7 +46,7 @@ def main():
     print(f'{"modes":>5} {"method":>6} {"tau [s]":>8} {"shortest [ms]":>14} '
           f'{"fixed tau [ms]":>15} {"MMZV [ms]":>10} {"vs MMZV":>8} {"vs ruckig":>10}')
     for n, modes in CASES.items():
-        mmzv = median_time(lambda m=modes: impulse.multi_mode('zv', m.omega, m.zeta), 20)
+        mmzv = median_time(lambda m=modes: impulse.multi_mode(impulse.zv, m.omega, m.zeta), 20)
         for method in ('pic', 'wic'):
             repeat = 5 if n < 20 else 3
             d = design_shaped(method, modes, V_MAX, A_MAX)

@@ -186,7 +186,7 @@ def method_row(planner, move: Move, modes: Modes, rate: float, ratios) -> dict:
     }
 
 
-def compare(planners: dict, start: float, goal: float, modes: Modes, rate: float,
+def compare(planners: dict, moves: dict, modes: Modes, rate: float,
             ratios=None) -> list[dict]:
     """Return the figures of every method on the same move, with ``ratio_to_torb``.
 
@@ -194,8 +194,8 @@ def compare(planners: dict, start: float, goal: float, modes: Modes, rate: float
     ----------
     planners : dict
         method name -> planner, or -> the error message of a design that failed.
-    start, goal : float
-        The move [m].
+    moves : dict
+        method name -> the planner's move (the same start and goal for all).
     modes : Modes
         Design modes, scaled together for the sensitivity curve and the 5 % band.
     rate : float
@@ -210,7 +210,7 @@ def compare(planners: dict, start: float, goal: float, modes: Modes, rate: float
         if isinstance(planner, str):
             rows.append({'method': name, 'error': planner})
             continue
-        rows.append(method_row(planner, planner.plan(start, goal), modes, rate, ratios))
+        rows.append(method_row(planner, moves[name], modes, rate, ratios))
     torb = next((r['move_time'] for r in rows if r['method'] == 'torb' and 'error' not in r),
                 None)
     for r in rows:

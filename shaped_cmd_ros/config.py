@@ -9,12 +9,14 @@ accepts.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import yaml
 
 from .modes import Modes
+from .planners.registry import METHODS, OPTIONS, REGISTRY, taking
 
 REQUIRED = None  # default of a parameter that has none
 
@@ -43,8 +45,6 @@ class Param:
     high: float | None = None
     read_only: bool = False
 
-
-METHODS = ('pic', 'wic', 'torb', 'zv', 'zvd', 'ei', 'ruckig')
 
 SHAPER_PARAMS = (
     Param('sample_rate', 'double', 500.0, 'setpoints published per second [Hz]', 1.0, 1e5,
@@ -129,6 +129,16 @@ def _number(name, value) -> float:
     return value
 
 
+_DEFAULTS = {p.name: check_value(p, p.default) for p in SHAPER_PARAMS
+             if p.default is not REQUIRED}
+
+
+def _ignored_options(values: dict) -> set:
+    """Return the options set away from their defaults that ``values['method']`` ignores."""
+    taken = REGISTRY[values['method']].options
+    return {name for name in OPTIONS - taken if values[name] != _DEFAULTS[name]}
+
+
 def _checked(params, values: dict) -> dict:
     known = {p.name for p in params}
     unknown = sorted(set(values) - known)
@@ -159,16 +169,24 @@ class ShaperConfig:
     position_limits: tuple = field(default=())
 
     @classmethod
-    def from_values(cls, values: dict, start_within_limits: bool = True) -> ShaperConfig:
+    def from_values(cls, values: dict, start_within_limits: bool = True,
+                    any_method: bool = False) -> ShaperConfig:
         """Validate a mapping of parameter names to values (types, ranges, consistency).
 
         ``start_within_limits`` checks ``initial_position`` against ``position_limits``:
-        right at start-up; a running node checks where it stands instead.
+        right at start-up; a running node checks where it stands instead. With
+        ``any_method`` an option that the method does not take is not an error: for a
+        configuration meant for every method, each through :meth:`for_method`.
         """
         v = _checked(SHAPER_PARAMS, values)
         if v['method'] not in METHODS:
             raise ConfigError('method', f"expected one of {', '.join(METHODS)}, "
                               f"got {v['method']!r}")
+        ignored = [] if any_method else sorted(_ignored_options(v))
+        if ignored:
+            raise ConfigError(ignored[0], f"is not used by method {v['method']!r}, only by "
+                              f"{', '.join(taking(ignored[0]))}: leave it at its default "
+                              f'{_DEFAULTS[ignored[0]]!r} or choose one of those')
         for name in ('max_acceleration', 'max_velocity'):
             if v[name] <= 0.0:
                 raise ConfigError(name, f'must be > 0, got {v[name]:g}')
@@ -202,11 +220,19 @@ class ShaperConfig:
         if cfg.frequency_tolerance > 0.0 and cfg.command_length > 0.0:
             raise ConfigError('frequency_tolerance', 'needs command_length 0 (it chooses the '
                               'length)')
-        if (cfg.minimum_time or cfg.frequency_tolerance > 0.0) and \
-                cfg.method not in ('pic', 'wic'):
-            name = 'minimum_time' if cfg.minimum_time else 'frequency_tolerance'
-            raise ConfigError(name, f"applies to the pic and wic methods, not {cfg.method!r}")
         return cfg
+
+    def for_method(self, method: str) -> ShaperConfig:
+        """Return this configuration for ``method``, the options it does not take reset.
+
+        For running every method on one configuration (``design --compare``, the demo):
+        each gets the options that apply to it.
+        """
+        values = dataclasses.asdict(self)
+        values['method'] = method
+        for name in _ignored_options(values):
+            values[name] = _DEFAULTS[name]
+        return ShaperConfig.from_values(values, start_within_limits=False)
 
     @property
     def modes(self):

@@ -14,6 +14,17 @@ import numpy as np
 
 from .commands.shape import Shape
 
+#: Points per basis term on which a shaped segment's velocity is scanned for sign changes
+#: (:meth:`ShapedSegment.stationary`): between two of them the velocity can dip through
+#: zero and back unseen only by at most max|a'| h^2 / 8 in velocity, so the position
+#: extremum missed is below max|a'| h^3 / 8 (h = tau / (points * terms); 1e-12 m and less
+#: for the shapes here).
+STATIONARY_POINTS_PER_TERM = 32
+
+
+class PlanningError(ValueError):
+    """A planned move that does not end where it was planned to (a planner defect)."""
+
 
 @dataclass(frozen=True)
 class PolySegment:
@@ -48,6 +59,25 @@ class PolySegment:
         """Return True for zero acceleration: design modes stay at rest, a move may switch."""
         return all(x == 0.0 for x in self.coeffs)
 
+    @property
+    def start_acceleration(self) -> float:
+        """Return the acceleration at local time 0 [m/s^2], the right limit there."""
+        return float(self.coeffs[0])
+
+    def stationary(self, v0: float) -> np.ndarray:
+        """Return the local times in (0, duration) [s] where the velocity ``v0 + dv`` is zero.
+
+        The velocity is a polynomial of low degree: its real roots, exactly.
+        """
+        c = np.asarray(self.coeffs, dtype=float)
+        v = np.concatenate([[v0], c / np.arange(1, c.size + 1)])
+        v = np.trim_zeros(v, 'b')
+        if v.size < 2:
+            return np.zeros(0)
+        roots = np.polynomial.polynomial.polyroots(v)
+        real = roots.real[np.abs(roots.imag) <= 1e-12 * np.maximum(1.0, np.abs(roots.real))]
+        return np.sort(real[(real > 0.0) & (real < self.duration)])
+
 
 @dataclass(frozen=True)
 class ShapedSegment:
@@ -68,6 +98,29 @@ class ShapedSegment:
                 self.dv * self.duration * self.shape(s, -2))
 
     quiescent = False
+    #: f(0) = 0 is one of the design conditions of every shape (met to 1e-11 of its
+    #: scale): the segment starts at zero acceleration exactly.
+    start_acceleration = 0.0
+
+    def stationary(self, v0: float) -> np.ndarray:
+        """Return the local times in (0, duration) [s] where ``v0 + dv G(t / tau)`` changes sign.
+
+        Sign changes on a grid of :data:`STATIONARY_POINTS_PER_TERM` points per basis term,
+        each refined by Brent's method to 1e-15 in s.
+        """
+        from scipy.optimize import brentq
+
+        s = _scan_grid(self.shape.basis.size)
+        v = v0 + self.dv * self.shape(s, -1)
+        change = np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0.0)
+        def velocity(x):
+            return v0 + self.dv * float(self.shape(x, -1))
+        roots = [brentq(velocity, s[i], s[i + 1], xtol=1e-15) for i in change]
+        return np.array(roots) * self.duration
+
+
+def _scan_grid(terms: int) -> np.ndarray:
+    return np.linspace(0.0, 1.0, STATIONARY_POINTS_PER_TERM * terms + 1)
 
 
 @dataclass(frozen=True)
@@ -103,6 +156,12 @@ class Move:
 
         With ``goal``, the move is meant to end at rest there: the end state is set to
         exactly (goal, 0) once the integrated one agrees to 1e-9 (rounding of the sum).
+
+        Raises
+        ------
+        PlanningError
+            With ``goal``, when the segments end elsewhere.
+
         """
         segments = tuple(seg for seg in segments if seg.duration > 0.0)
         starts = np.zeros(len(segments) + 1)
@@ -116,7 +175,8 @@ class Move:
         if goal is not None:
             scale = max(1.0, abs(goal), abs(position))
             if abs(state[-1, 0] - goal) > 1e-9 * scale or abs(state[-1, 1]) > 1e-9:
-                raise AssertionError(f'move ends at {state[-1]}, planned ({goal}, 0)')
+                raise PlanningError(f'the plan ends at {state[-1, 0]!r} m, {state[-1, 1]!r} m/s, '
+                                    f'not at rest at {goal!r} m')
             state[-1] = goal, 0.0
         degree = max([len(seg.coeffs) for seg in segments if isinstance(seg, PolySegment)],
                      default=1)
@@ -149,8 +209,10 @@ class Move:
     def sample(self, t):
         """Return (position, velocity, acceleration) at times t [s] from the move's start.
 
-        Vectorised over t. Up to 0 the start state holds, from the end on the end state
-        with zero acceleration, so a rest-to-rest move is exactly at rest at both ends.
+        Vectorised over t. Before 0 the start state holds, from the end on the end state
+        with zero acceleration. At a segment boundary the value is the right limit (the
+        next segment's): a move that starts with a step in acceleration has it at t = 0,
+        as a sampled actuator must see it from the first sample on.
         """
         t = np.asarray(t, dtype=float)
         flat = t.ravel()
@@ -158,7 +220,7 @@ class Move:
         v = np.empty_like(flat)
         a = np.zeros_like(flat)
         idx = np.searchsorted(self.starts, flat, side='right') - 1
-        before = flat <= 0.0
+        before = flat < 0.0
         after = (idx >= len(self.segments)) & ~before
         p[before], v[before] = self.position, self.velocity
         end_p, end_v = self.state[-1]
@@ -180,6 +242,11 @@ class Move:
             m = seg_idx == i
             if np.any(m):
                 ai[m], dv[m], dp[m] = seg.kinematics(tl[m])
+        # At a segment's start the state is its exact boundary state, not rounding of it.
+        edge = tl == 0.0
+        if np.any(edge):
+            dv[edge] = dp[edge] = 0.0
+            ai[edge] = [self.segments[i].start_acceleration for i in seg_idx[edge]]
         p0, v0 = self.state[seg_idx, 0], self.state[seg_idx, 1]
         p[inside], v[inside], a[inside] = p0 + v0 * tl + dp, v0 + dv, ai
         return p.reshape(t.shape), v.reshape(t.shape), a.reshape(t.shape)
@@ -190,13 +257,15 @@ class Move:
         The streaming path: the same formulas without the array bookkeeping, for one
         sample per timer tick.
         """
-        if t <= 0.0:
+        if t < 0.0:
             return self.position, self.velocity, 0.0
         i = bisect.bisect_right(self.starts, t) - 1
         p0, v0 = self.state[min(i, len(self.segments))]
         if i >= len(self.segments):
             return float(p0 + v0 * (t - self.duration)), float(v0), 0.0
         tl = t - float(self.starts[i])
+        if tl == 0.0:
+            return float(p0), float(v0), self.segments[i].start_acceleration
         a, dv, dp = self.segments[i].kinematics(tl)
         return float(p0 + v0 * tl + dp), float(v0 + dv), float(a)
 
@@ -234,105 +303,26 @@ class Move:
             return max(t, 0.0)
         return float(self.starts[i + 1])
 
+    def extent(self, t0: float = 0.0) -> tuple[float, float]:
+        """Return the lowest and highest position [m] of the move from t0 [s] to its end.
+
+        Exact to rounding (a shaped segment's to the bound of
+        :data:`STATIONARY_POINTS_PER_TERM`): the extrema lie at segment ends, at t0, or
+        where the velocity changes sign inside a segment, which each segment finds from
+        its own closed form. The cost depends on the number of segments, never on the
+        distance or the duration.
+        """
+        t0 = min(max(t0, 0.0), self.duration)
+        first = self.segment_at(t0)
+        times = [t0, self.duration]
+        for i in range(first, len(self.segments)):
+            times.extend(self.starts[i] + self.segments[i].stationary(self.state[i, 1]))
+            times.append(self.starts[i + 1])
+        t = np.array(times)
+        p = self.sample(t[t >= t0])[0]
+        return float(p.min()), float(p.max())
+
     def state_at(self, t: float) -> tuple[float, float]:
         """Return (position, velocity) at t [s]."""
         p, v, _ = self.sample(np.array([t]))
         return float(p[0]), float(v[0])
-
-
-@dataclass(frozen=True)
-class ShapedPlanner:
-    """Plans PIC/WIC moves: shaped velocity changes joined by cruise segments.
-
-    Every segment starts with the design modes at rest and leaves them at rest (zero
-    residual, by superposition), so a move may be replanned wherever the modes are at
-    rest: during cruise or rest at once, during a shaped segment at its end.
-
-    Attributes
-    ----------
-    method : str
-        The family that made the shape, for reports.
-    shape : Shape
-        Unit-integral shape of the accelerate segment.
-    tau : float
-        Its length [s]; every velocity change of every move takes tau.
-    velocity : float
-        Largest velocity change of one segment [m/s], the cruise velocity of long moves:
-        any |dv| <= velocity keeps the segment within the design's acceleration.
-
-    """
-
-    method: str
-    shape: Shape
-    tau: float
-    velocity: float
-
-    @property
-    def command_length(self) -> float:
-        """Return tau [s], the length of each accelerate or decelerate segment."""
-        return self.tau
-
-    @property
-    def cruise_velocity(self) -> float:
-        """Return the cruise velocity of moves long enough to reach it [m/s]."""
-        return self.velocity
-
-    def _segment(self, dv: float) -> ShapedSegment:
-        return ShapedSegment(self.shape, self.tau, dv)
-
-    def plan(self, position: float, goal: float, velocity: float = 0.0) -> Move:
-        """Return the move from (position, velocity), modes at rest, to rest at ``goal``.
-
-        From rest: accelerate to ``V = min(velocity, |d| / tau)``, cruise, decelerate (the
-        two shaped segments alone cover V tau, so a short move lowers V and has no
-        cruise). From a cruise at V0: change to a new V without reversing and stop at the
-        goal; if the goal is closer than the stopping distance or behind, stop first and
-        move back from rest.
-        """
-        distance = goal - position
-        if velocity == 0.0 and distance == 0.0:
-            return Move.rest(position)
-        # Distance covered by the velocity change 0 -> dv: dv tau c, c = int int g.
-        c = float(self.shape(np.array([1.0]), -2)[0])
-        direction = np.sign(velocity) if velocity != 0.0 else np.sign(distance)
-        ahead = direction * distance
-        speed0 = abs(velocity)
-        stop_distance = speed0 * self.tau * (1.0 - c)
-        if ahead < stop_distance * (1.0 - 1e-12):
-            stop = Move.of(position, velocity, [self._segment(-velocity)])
-            rest = self.plan(stop.end_position, goal)
-            return Move.of(position, velocity, stop.segments + rest.segments, goal)
-        # Without cruise, V0 -> V -> 0 covers V0 tau (1 - c) + V tau.
-        speed = min(self.velocity, (ahead - stop_distance) / self.tau)
-        cruise = (ahead - stop_distance - speed * self.tau) / speed if speed > 0.0 else 0.0
-        change = speed != speed0
-        if not change:
-            cruise += self.tau  # a velocity change of zero is a cruise of tau
-        segments = [self._segment(direction * (speed - speed0)) if change else None,
-                    PolySegment(cruise) if cruise > 0.0 else None,
-                    self._segment(-direction * speed) if speed > 0.0 else None]
-        return Move.of(position, velocity, [s for s in segments if s is not None], goal)
-
-    def retarget(self, move: Move, t: float, goal: float) -> Move:
-        """Return ``move`` replanned to ``goal`` from the first time >= t the modes are at rest.
-
-        The result equals ``move`` up to that switch time, so position, velocity and
-        acceleration stay continuous (the switch is where the acceleration and its
-        derivative are zero).
-        """
-        switch = move.next_switch(t)
-        kept = move.until(switch)
-        p, v = move.state_at(switch)
-        tail = self.plan(p, goal, v)
-        return Move.of(move.position, move.velocity, kept + tail.segments, goal)
-
-
-def retarget_at_rest(planner, move: Move, t: float, goal: float) -> Move:
-    """Return ``move`` followed, once it has ended, by the planner's move to ``goal``.
-
-    The policy of the rest-to-rest baselines (TORB and impulse-shaped TORB): a goal during
-    a move takes effect when the move has come to rest.
-    """
-    kept = move.until(max(t, move.duration))
-    tail = planner.plan(move.end_position, goal)
-    return Move.of(move.position, move.velocity, kept + tail.segments, goal)

@@ -1,4 +1,8 @@
-"""Figures of ``design --plot``: profiles and sensitivity curves (matplotlib, no screen)."""
+"""Every figure of the tools: profiles, sensitivity curves, closed-loop runs (PNG, no screen).
+
+One matplotlib set-up (:func:`_figure`: the Agg back end, files only) and every figure
+closed once written (:func:`_save`), so a tool or a test that draws many leaks none.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +11,20 @@ import numpy as np
 from .analysis import accelerate_part, sample_times, sweep
 
 
-def _figure(rows: int):
+def _figure(rows: int, cols: int = 1, **kwargs):
     import matplotlib
     matplotlib.use('Agg')  # files only: works without a display
     import matplotlib.pyplot as plt
-    return plt.subplots(rows, 1, figsize=(8, 2.4 * rows), constrained_layout=True)
+    kwargs.setdefault('figsize', (8 * cols, 2.4 * rows))
+    return plt.subplots(rows, cols, constrained_layout=True, squeeze=False, **kwargs)
+
+
+def _save(fig, path: str, dpi: int = 120) -> None:
+    import matplotlib.pyplot as plt
+    try:
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
 
 
 def _profiles(axes, move, rate, label):
@@ -29,19 +42,6 @@ def _label(axes):
     axes[2].set_xlabel('t [s]')
 
 
-def plot_move(path: str, planner, move, cfg) -> None:
-    """Draw the move's profiles and the sensitivity of its accelerate part to ``path``."""
-    fig, axes = _figure(4)
-    _profiles(axes[:3], move, cfg.sample_rate, planner.method)
-    _label(axes[:3])
-    ratios = np.linspace(0.5, 1.5, 401)
-    curve = sweep(accelerate_part(planner), cfg.modes.scaled, ratios)
-    _sensitivity(axes[3], ratios, {planner.method: curve})
-    fig.suptitle(f'{planner.method}: tau = {planner.command_length:.4f} s, '
-                 f'move time {move.duration:.4f} s')
-    fig.savefig(path, dpi=120)
-
-
 def _sensitivity(ax, ratios, curves: dict):
     for name, c in curves.items():
         ax.semilogy(ratios, np.maximum(100.0 * c, 1e-6), label=name)
@@ -53,22 +53,67 @@ def _sensitivity(ax, ratios, curves: dict):
     ax.legend(fontsize=8, ncol=4)
 
 
-def plot_comparison(path: str, cfg, goal: float, rows: list[dict]) -> None:
-    """Draw every method's profiles and sensitivity curve (rows of :func:`compare`)."""
-    import dataclasses
-
-    from .design import make_planner
-
+def plot_move(path: str, planner, move, cfg) -> None:
+    """Draw the move's profiles and the sensitivity of its accelerate part to ``path``."""
     fig, axes = _figure(4)
+    axes = axes[:, 0]
+    _profiles(axes[:3], move, cfg.sample_rate, planner.method)
+    _label(axes[:3])
+    ratios = np.linspace(0.5, 1.5, 401)
+    curve = sweep(accelerate_part(planner), cfg.modes.scaled, ratios)
+    _sensitivity(axes[3], ratios, {planner.method: curve})
+    fig.suptitle(f'{planner.method}: tau = {planner.command_length:.4f} s, '
+                 f'move time {move.duration:.4f} s')
+    _save(fig, path)
+
+
+def plot_comparison(path: str, rate: float, rows: list[dict], moves: dict) -> None:
+    """Draw every method's profiles and sensitivity curve.
+
+    Parameters
+    ----------
+    path : str
+        PNG file.
+    rate : float
+        Sample rate of the profiles [Hz].
+    rows : list of dict
+        Rows of :func:`~shaped_cmd_ros.analysis.compare` (their ``curve``).
+    moves : dict
+        method -> the move that the row describes.
+
+    """
+    fig, axes = _figure(4)
+    axes = axes[:, 0]
     curves = {}
     for r in rows:
         if 'error' in r:
             continue
-        planner = make_planner(dataclasses.replace(cfg, method=r['method']))
-        _profiles(axes[:3], planner.plan(cfg.initial_position, goal), cfg.sample_rate,
-                  r['method'])
+        _profiles(axes[:3], moves[r['method']], rate, r['method'])
         curves[r['method']] = r['curve']
     _label(axes[:3])
     axes[0].legend(fontsize=8, ncol=4)
     _sensitivity(axes[3], np.linspace(0.5, 1.5, len(next(iter(curves.values())))), curves)
-    fig.savefig(path, dpi=120)
+    _save(fig, path)
+
+
+def plot_runs(path: str, runs: list, goal: float) -> None:
+    """Draw trolley position and cable angles over time, one row per closed-loop run.
+
+    ``runs`` are :class:`~shaped_cmd_ros.harness.Run`.
+    """
+    fig, axes = _figure(len(runs), 2, figsize=(11, 2.2 * len(runs) + 0.6), sharex=True)
+    for (left, right), r in zip(axes, runs, strict=True):
+        left.plot(r.t, r.position, color='k')
+        left.axhline(goal, color='0.6', lw=0.8, ls=':')
+        left.set_ylabel(f'{r.method}\ntrolley [m]')
+        for i in range(r.theta.shape[1]):
+            right.plot(r.t, np.degrees(r.theta[:, i]), lw=0.9, label=f'theta_{i + 1}')
+        right.set_ylabel('angle [deg]')
+        right.set_title(f'swing after the stop {np.degrees(r.swing):.3f} deg', fontsize=9)
+        for ax in (left, right):
+            ax.axvspan(r.move_time, r.move_time + r.window, color='0.9')
+            ax.grid(True, alpha=0.3)
+    axes[0, 1].legend(fontsize=7, ncol=5, loc='upper right')
+    for ax in axes[-1]:
+        ax.set_xlabel('time from the start of the move [s] (shaded: swing window)')
+    _save(fig, path, dpi=110)

@@ -19,6 +19,9 @@ Fixtures
     ends; returns the executor. Call it once per executor wanted. After the test every
     executor is stopped first, then every node is destroyed. Request the context fixture
     before this one, so that the context outlives the executors.
+``manual_clock``
+    A :class:`ManualClock`: monotonic seconds that move only when the test moves them
+    (``clock.now += dt``), for the nodes' and the stream's injectable clocks.
 ``wait_until``
     ``wait_until(condition, timeout=10.0, message='')`` polls ``condition()`` and fails
     the test if it is not true within ``timeout`` seconds (for conditions, never for
@@ -117,6 +120,23 @@ def spin_in_background():
     for spin in reversed(spins):
         for node in spin.nodes:
             node.destroy_node()  # harmless if the test (or another node) did it already
+
+
+class ManualClock:
+    """Monotonic seconds [s] that only move when the test moves them."""
+
+    def __init__(self, now: float = 1000.0):
+        self.now = now
+
+    def __call__(self) -> float:
+        """Return the time [s]."""
+        return self.now
+
+
+@pytest.fixture
+def manual_clock():
+    """Return a fresh :class:`ManualClock`."""
+    return ManualClock()
 
 
 @pytest.fixture

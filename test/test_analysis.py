@@ -8,10 +8,10 @@ import pytest
 from shaped_cmd_ros.analysis import accelerate_part, band, sweep
 from shaped_cmd_ros.cli import design as design_cli
 from shaped_cmd_ros.commands import impulse
-from shaped_cmd_ros.commands.torb import TorbPlanner
 from shaped_cmd_ros.design import design_shaped
 from shaped_cmd_ros.modes import Modes, sloshing_modes
-from shaped_cmd_ros.move import ShapedPlanner
+from shaped_cmd_ros.planners.shaped import ShapedPlanner
+from shaped_cmd_ros.planners.torb import TorbPlanner
 from shaped_cmd_ros.plant.pendulum import Pendulum, linear_modes
 
 MASSES = (0.21, 0.11, 0.21, 0.11, 0.11)

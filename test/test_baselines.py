@@ -7,11 +7,11 @@ from hypothesis import strategies as st
 
 from shaped_cmd_ros.analysis import accelerate_part, peak_jerk, sample_times
 from shaped_cmd_ros.commands import impulse
-from shaped_cmd_ros.commands.ruckig_profile import RuckigPlanner
-from shaped_cmd_ros.commands.torb import TorbPlanner
 from shaped_cmd_ros.config import ShaperConfig
-from shaped_cmd_ros.design import make_planner
 from shaped_cmd_ros.modes import Modes
+from shaped_cmd_ros.planners import make_planner
+from shaped_cmd_ros.planners.ruckig import RuckigPlanner
+from shaped_cmd_ros.planners.torb import TorbPlanner
 from shaped_cmd_ros.residual import move_residual
 
 RIG = Modes([4.71, 10.3, 17.4, 20.9, 30.6], 0.0)
@@ -27,7 +27,9 @@ def planner(method, **kw):
 def check(move, start, goal, jerk=None):
     t = sample_times(move.duration, 1000.0)
     p, v, a = move.sample(t)
-    assert (p[0], v[0], a[0]) == (start, 0.0, 0.0)
+    # At t = 0 the acceleration is the right limit: the first step of the profile.
+    first = move.segments[0].start_acceleration if move.segments else 0.0
+    assert (p[0], v[0], a[0]) == (start, 0.0, first)
     assert (p[-1], v[-1], a[-1]) == (goal, 0.0, 0.0)
     assert np.max(np.abs(v)) <= V * (1 + 1e-12) and np.max(np.abs(a)) <= A * (1 + 1e-12)
     if jerk is not None:
@@ -111,5 +113,5 @@ def test_unshaped_torb_leaves_residual_and_zv_does_not():
     r = move_residual(torb, RIG, V)
     pulse = V / A
     np.testing.assert_allclose(r, np.abs(np.sinc(RIG.omega * pulse / 2 / np.pi)), atol=1e-12)
-    shaped = TorbPlanner('zv', V, A, impulse.multi_mode('zv', RIG.omega, RIG.zeta))
+    shaped = TorbPlanner('zv', V, A, impulse.multi_mode(impulse.zv, RIG.omega, RIG.zeta))
     assert np.max(move_residual(accelerate_part(shaped), RIG, V)) <= 1e-12

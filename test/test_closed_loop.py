@@ -4,7 +4,7 @@ The swing left after the stop on the quintuple rig (config/quintuple_pendulum.ya
 move), max |theta_i| over the 2 s after the planned end of the move, measured on this
 2-core machine while others used it (the offline numbers are deterministic). The closed
 loop runs as the demo does, on a clock shared by both nodes that leaves out the stalls of
-the process (:class:`~shaped_cmd_ros.cli.demo.StallFreeClock`):
+the process (:class:`~shaped_cmd_ros.harness.StallFreeClock`):
 
 ========  ============================  ==================================
 method    offline, simulate at 1 kHz    closed loop, real time (10 runs)
@@ -28,12 +28,21 @@ from dataclasses import replace
 import installed
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from shaped_cmd_ros.analysis import sample_times
-from shaped_cmd_ros.cli.demo import run_move, swing_after
 from shaped_cmd_ros.config import PlantConfig, ShaperConfig, parse_ros_args
-from shaped_cmd_ros.design import make_planner
-from shaped_cmd_ros.plant.pendulum import Pendulum, simulate, split_state
+from shaped_cmd_ros.harness import run_move, swing_after
+from shaped_cmd_ros.planners import make_planner
+from shaped_cmd_ros.planners.torb import TorbPlanner
+from shaped_cmd_ros.plant.pendulum import (
+    Pendulum,
+    accelerations,
+    make_state,
+    simulate,
+    split_state,
+    step_rk4,
+)
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 ARGS = ['--ros-args', '--params-file', QUINTUPLE]
@@ -60,11 +69,47 @@ def test_offline_swing_of_the_pic_on_the_nonlinear_plant():
     assert np.degrees(torb) == pytest.approx(33.55, abs=0.05)
 
 
+def test_the_plant_sees_a_torb_step_from_the_first_sample_on():
+    """Held samples of the move are the exact TORB input when its steps lie on the grid.
+
+    ``Move.sample`` gives the right limit at a boundary, so the step at t = 0 is in the
+    first sample: the plant stepped by :func:`step_rk4` on the held samples equals the
+    exact TORB response (DOP853 over each constant piece, rtol = atol = 1e-12) to 1e-8
+    rad. With the left limit (a = 0 at t = 0) it was a one-sample ramp, 1e-3 rad off.
+    """
+    move = TorbPlanner('torb', 0.3, 0.6).plan(0.0, 0.9)  # steps at 0, 0.5, 3.0, 3.5 s
+    dt = 1e-3
+    t = np.arange(round(4.5 / dt) + 1) * dt
+    a = move.sample(t)[2]
+    p = Pendulum(PLANT.masses, PLANT.lengths, PLANT.gravity, PLANT.joint_damping)
+    state, held = make_state(p), [make_state(p)]
+    for k in range(t.size - 1):
+        state = step_rk4(p, state, a[k], a[k], dt)
+        held.append(state)
+    n = p.n
+
+    def rhs(_, y, level):
+        return np.concatenate([y[n:], accelerations(p, y[:n], y[n:], level)])
+
+    y, exact = np.zeros(2 * n), [np.zeros(2 * n)]
+    for k in range(t.size - 1):
+        level = move.sample([t[k] + 0.5 * dt])[2][0]
+        y = solve_ivp(rhs, (t[k], t[k + 1]), y, 'DOP853', args=(level,), rtol=1e-12,
+                      atol=1e-12).y[:, -1]
+        exact.append(y)
+    theta = np.array(held)[:, 2:2 + n]
+    assert np.max(np.abs(theta - np.array(exact)[:, :n])) < 1e-8
+
+
 @pytest.fixture(scope='module')
 def closed_loop(ros_module_context):
     """Run TORB and PIC once each through the real nodes; return {method: Run}."""
-    return {m: run_move(ros_module_context, replace(SHAPER, method=m), PLANT, GOAL, WINDOW,
-                        namespace='/closed_loop') for m in ('torb', 'pic')}
+    runs = {}
+    for m in ('torb', 'pic'):
+        cfg = replace(SHAPER, method=m)
+        runs[m] = run_move(ros_module_context, cfg, PLANT, make_planner(cfg), GOAL, WINDOW,
+                           namespace='/closed_loop')
+    return runs
 
 
 def test_pic_leaves_a_small_fraction_of_the_torb_swing(closed_loop):

@@ -57,8 +57,11 @@ def test_integers_are_accepted_for_doubles():
     ({'sample_rate': 0.0}, 'sample_rate', 'must be in'),
     ({'frequency_tolerance': 0.1, 'command_length': 1.0}, 'frequency_tolerance',
      'command_length 0'),
-    ({'frequency_tolerance': 0.1, 'method': 'zvd'}, 'frequency_tolerance', 'pic and wic'),
-    ({'minimum_time': True, 'method': 'ruckig'}, 'minimum_time', 'pic and wic'),
+    ({'frequency_tolerance': 0.1, 'method': 'zvd'}, 'frequency_tolerance', 'only by pic, wic'),
+    ({'minimum_time': True, 'method': 'ruckig'}, 'minimum_time', 'only by pic, wic'),
+    ({'max_jerk': 5.0}, 'max_jerk', "not used by method 'pic', only by ruckig"),
+    ({'command_length': 1.5, 'method': 'zv'}, 'command_length', 'only by pic, wic'),
+    ({'derivative_modes': [1], 'method': 'torb'}, 'derivative_modes', 'default ()'),
     ({'max_velocityy': 1.0}, 'max_velocityy', 'unknown parameter'),
 ])
 def test_bad_shaper_values_name_the_parameter(change, name, words):

@@ -10,7 +10,6 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
 from shaped_cmd_ros.commands.impulse import (
-    SHAPERS,
     Shaper,
     convolve,
     ei,
@@ -64,10 +63,6 @@ def ei_zeros(shaper, omega, zeta):
     return found
 
 
-def test_registry():
-    assert SHAPERS == {"zv": zv, "zvd": zvd, "ei": ei}
-
-
 def test_zv_undamped_known_values():
     omega = 3.0
     s = zv(omega, 0.0)
@@ -108,13 +103,13 @@ def test_zero_vibration_at_design_mode(omega, zeta, design):
 
 
 @settings(max_examples=150, deadline=None)
-@given(modes, st.sampled_from(["zv", "zvd"]))
-def test_multi_mode_zero_vibration_at_every_mode(ms, kind):
+@given(modes, st.sampled_from([zv, zvd]))
+def test_multi_mode_zero_vibration_at_every_mode(ms, design):
     w, z = np.array(ms).T
-    s = multi_mode(kind, w, z)
+    s = multi_mode(design, w, z)
     assert_unit_positive(s)
     assert np.all(np.diff(s.times) > 0)
-    assert s.duration == pytest.approx(sum(SHAPERS[kind](*m).duration for m in ms), rel=1e-12)
+    assert s.duration == pytest.approx(sum(design(*m).duration for m in ms), rel=1e-12)
     assert np.all(residual(s, w, z) <= ZERO)
 
 
@@ -122,14 +117,14 @@ def test_multi_mode_zero_vibration_at_every_mode(ms, kind):
 @given(modes)
 def test_multi_mode_ei_bounded_at_every_mode(ms):
     w, z = np.array(ms).T
-    s = multi_mode("ei", w, z, vtol=0.05)
+    s = multi_mode(ei, w, z, vtol=0.05)
     assert_unit_positive(s)
     # V is multiplicative under convolution and each factor is <= 1.
     assert np.all(residual(s, w, z) <= 0.05 * (1 + 1e-9))
 
 
 def test_multi_mode_broadcasts_zeta():
-    a = multi_mode("zvd", [1.0, 5.0], 0.1)
+    a = multi_mode(zvd, [1.0, 5.0], 0.1)
     b = convolve(zvd(1.0, 0.1), zvd(5.0, 0.1))
     np.testing.assert_array_equal(a.amplitudes, b.amplitudes)
     np.testing.assert_array_equal(a.times, b.times)
@@ -313,9 +308,8 @@ def test_bad_vtol_raises(vtol):
 @pytest.mark.parametrize(
     "call, name",
     [
-        (lambda: multi_mode("zvdd", [1.0], 0.0), "kind"),
-        (lambda: multi_mode("zv", [], 0.0), "omegas"),
-        (lambda: multi_mode("zv", [1.0, -2.0], 0.0), "omega"),
+        (lambda: multi_mode(zv, [], 0.0), "omegas"),
+        (lambda: multi_mode(zv, [1.0, -2.0], 0.0), "omega"),
         (lambda: residual(zv(1.0, 0.0), [1.0, -1.0], 0.0), "omega"),
         (lambda: residual(zv(1.0, 0.0), math.nan, 0.0), "omega"),
         (lambda: residual(zv(1.0, 0.0), 1.0, 1.0), "zeta"),

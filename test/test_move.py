@@ -8,9 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shaped_cmd_ros.analysis import sample_times
+from shaped_cmd_ros.config import ShaperConfig
 from shaped_cmd_ros.design import design_shaped
 from shaped_cmd_ros.modes import Modes
-from shaped_cmd_ros.move import Move, PolySegment, ShapedPlanner, ShapedSegment
+from shaped_cmd_ros.move import Move, PlanningError, PolySegment, ShapedSegment
+from shaped_cmd_ros.planners import make_planner
+from shaped_cmd_ros.planners.shaped import ShapedPlanner
 from shaped_cmd_ros.residual import residual
 
 RIG = Modes([4.71, 10.3, 17.4, 20.9, 30.6], 0.02)
@@ -22,6 +25,13 @@ LIMIT = 1.0 + 1e-9
 def planner(method):
     d = design_shaped(method, RIG, V_MAX, A_MAX)
     return ShapedPlanner(method, d.shape, d.tau, d.velocity)
+
+
+@lru_cache(maxsize=None)
+def any_planner(method):
+    """Return the planner of any method for the rig, as the node builds it."""
+    return make_planner(ShaperConfig(tuple(RIG.omega), A_MAX, V_MAX, method=method,
+                                     damping_ratios=(0.02,)))
 
 
 def sampling_bound(pl, move, h):
@@ -161,3 +171,60 @@ def test_poly_segment_split_is_exact():
     t = np.linspace(0, 2, 41)
     for x0, x1 in zip(whole.sample(t), parts.sample(t), strict=True):
         np.testing.assert_allclose(x1, x0, atol=1e-14)
+
+
+def _dense_extent(move, t0=0.0):
+    t = np.linspace(t0, move.duration, 200_001)
+    p = move.sample(t)[0]
+    return p.min(), p.max()
+
+
+@settings(max_examples=40, deadline=None)
+@given(method=st.sampled_from(['pic', 'wic', 'torb', 'zvd', 'ruckig']),
+       distance=st.floats(-2.0, 2.0).filter(lambda d: abs(d) > 1e-3),
+       v0=st.floats(-0.3, 0.3), t0=st.floats(0.0, 1.0))
+def test_extent_is_the_exact_extremum_of_the_path(method, distance, v0, t0):
+    """The extrema from the segments' closed forms bound, and meet, a dense sampling."""
+    pl = any_planner(method)
+    move = (pl.plan(0.0, distance, v0) if method in ('pic', 'wic', 'ruckig')
+            else pl.plan(0.0, distance))
+    t0 *= move.duration
+    low, high = move.extent(t0)
+    dense_low, dense_high = _dense_extent(move, t0)
+    # Dense samples are h = duration / 2e5 apart: they miss an extremum by at most
+    # max|a| h^2 / 8, under 1e-9 m here; the closed form is exact to rounding.
+    assert low <= dense_low + 1e-12 and high >= dense_high - 1e-12
+    assert dense_low - low <= 1e-9 and high - dense_high <= 1e-9
+
+
+def test_a_shaped_segment_that_reverses_has_its_turning_point_found():
+    # Velocity 0.1 m/s, then a shaped change of -0.3 m/s: the path turns back once.
+    pl = planner('pic')
+    seg = ShapedSegment(pl.shape, pl.tau, -0.3)
+    move = Move.of(0.0, 0.1, [seg])
+    (root,) = seg.stationary(0.1)
+    assert move.sample([root])[1][0] == pytest.approx(0.0, abs=1e-14)
+    assert move.extent()[1] == pytest.approx(move.sample([root])[0][0], abs=1e-15)
+
+
+def test_a_plan_that_does_not_close_is_a_planning_error():
+    with pytest.raises(PlanningError, match='not at rest at 2.0 m'):
+        Move.of(0.0, 0.0, [PolySegment(1.0, (1.0,)), PolySegment(1.0, (-1.0,))], goal=2.0)
+    assert issubclass(PlanningError, ValueError)
+
+
+@pytest.mark.parametrize('method', ['torb', 'zv', 'ruckig', 'pic'])
+def test_at_a_segment_boundary_the_value_is_the_right_limit(method):
+    """TORB starts with a step: its first sample is a_max, not 0 (a one-sample ramp)."""
+    move = any_planner(method).plan(0.0, 1.0)
+    first = move.segments[0].start_acceleration
+    assert move.sample([0.0])[2][0] == first == move.at(0.0)[2]
+    assert move.sample([-1e-9])[2][0] == 0.0
+    if method == 'torb':
+        assert first == 0.9
+    for k in range(1, len(move.segments)):
+        t = move.starts[k]
+        p, v, a = (x[0] for x in move.sample([t]))
+        assert (p, v) == tuple(move.state[k]) and a == move.segments[k].start_acceleration
+        assert move.at(t) == (p, v, a)
+    assert move.sample([move.duration])[2][0] == 0.0

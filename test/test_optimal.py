@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shaped_cmd_ros.commands import optimal
-from shaped_cmd_ros.commands.impulse import multi_mode
+from shaped_cmd_ros.commands.impulse import multi_mode, zvd
 from shaped_cmd_ros.commands.impulse import residual as shaper_residual
 from shaped_cmd_ros.commands.shape import normalised_amplitude, residual_rows
 from shaped_cmd_ros.design import DesignError, design_shaped
@@ -249,7 +249,7 @@ def test_robust_random_modes(omega, zeta, method, frequency_tolerance, residual_
 
 # A ZVD-shaped rigid move of the quintuple pendulum: its accelerate part is the pulse
 # a_max on [0, U / a_max] convolved with the five ZVD shapers (243 impulses).
-ZVD = multi_mode('zvd', QUINTUPLE.omega, 0.0)
+ZVD = multi_mode(zvd, QUINTUPLE.omega, 0.0)
 PULSE = V_MAX / A_MAX
 ZVD_TAU = PULSE + ZVD.duration  # 3.144 s
 ZVD_BAND = 0.2006  # its 5 % band, from test_zvd_band

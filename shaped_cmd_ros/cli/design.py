@@ -9,15 +9,15 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 
 import numpy as np
 
 from ..analysis import compare, sample_times, summarize
-from ..config import METHODS, ConfigError, ShaperConfig, parse_ros_args
-from ..design import DesignError, make_planner
+from ..config import ConfigError, ShaperConfig, parse_ros_args
+from ..design import DesignError
+from ..planners import METHODS, make_planner
 
 NODE_NAME = 'shaper'
 
@@ -55,14 +55,17 @@ def _print_summary(s: dict) -> None:
           f"sampled at {s['sample_rate']:g} Hz")
 
 
-def _compare(cfg: ShaperConfig, goal: float) -> list[dict]:
+def _compare(cfg: ShaperConfig, goal: float) -> tuple[list[dict], dict]:
+    """Return the rows of every method, and each method's move (designed once)."""
     planners = {}
     for method in METHODS:
         try:
-            planners[method] = make_planner(dataclasses.replace(cfg, method=method))
+            planners[method] = make_planner(cfg.for_method(method))
         except (ConfigError, DesignError) as exc:
             planners[method] = str(exc)
-    return compare(planners, cfg.initial_position, goal, cfg.modes, cfg.sample_rate)
+    moves = {m: p.plan(cfg.initial_position, goal) for m, p in planners.items()
+             if not isinstance(p, str)}
+    return compare(planners, moves, cfg.modes, cfg.sample_rate), moves
 
 
 def _print_compare(rows, goal) -> None:
@@ -85,7 +88,8 @@ def run(argv) -> int:
     """Run the tool on ``argv`` (without the program name); return the exit code."""
     values, rest = parse_ros_args(argv, NODE_NAME)
     args = _parser().parse_args(rest)
-    cfg = ShaperConfig.from_values(values)
+    # For --compare the options are every method's: each takes those that apply to it.
+    cfg = ShaperConfig.from_values(values, any_method=args.compare)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
     if not np.isfinite(goal):
         raise ConfigError('--goal', f'must be finite, got {goal}')
@@ -93,14 +97,14 @@ def run(argv) -> int:
         raise ConfigError('--goal', f'{goal:g} m is outside position_limits '
                           f'{list(cfg.position_limits)}')
     if args.compare:
-        rows = _compare(cfg, goal)
+        rows, moves = _compare(cfg, goal)
         if args.json:
             print(json.dumps([{k: v for k, v in r.items() if k != 'curve'} for r in rows]))
         else:
             _print_compare(rows, goal)
         if args.plot:
             from ..plot import plot_comparison
-            plot_comparison(args.plot, cfg, goal, rows)
+            plot_comparison(args.plot, cfg.sample_rate, rows, moves)
         return 0
     planner = make_planner(cfg)
     move = planner.plan(cfg.initial_position, goal)

@@ -299,10 +299,6 @@ def ei(omega: float, zeta: float, vtol: float = 0.05) -> Shaper:
     return Shaper(np.array(amplitudes), np.array(times) / omega)
 
 
-SHAPERS = {"zv": zv, "zvd": zvd, "ei": ei}
-"""Single-mode shaper designs by name: ``SHAPERS[kind](omega, zeta, **kw) -> Shaper``."""
-
-
 def _merge(amplitudes, times):
     """Sort impulses and sum those closer than 1e-12 of the span, keeping the earliest time."""
     order = np.argsort(times, kind="stable")
@@ -344,13 +340,14 @@ def convolve(*shapers: Shaper) -> Shaper:
     return reduce(pair, shapers)
 
 
-def multi_mode(kind: str, omegas, zetas, **kw) -> Shaper:
-    """Multi-mode shaper (MMZV, MMZVD, ...): one ``kind`` shaper per mode, convolved.
+def multi_mode(design, omegas, zetas, **kw) -> Shaper:
+    """Multi-mode shaper (MMZV, MMZVD, ...): one ``design`` shaper per mode, convolved.
 
     Parameters
     ----------
-    kind : str
-        A key of :data:`SHAPERS` (``'zv'``, ``'zvd'`` or ``'ei'``).
+    design : callable
+        The single-mode design, ``design(omega, zeta, **kw) -> Shaper``:
+        :func:`zv`, :func:`zvd` or :func:`ei`.
     omegas : array_like
         Natural frequencies of the modes [rad/s], each > 0.
     zetas : float or array_like
@@ -366,12 +363,10 @@ def multi_mode(kind: str, omegas, zetas, **kw) -> Shaper:
     Raises
     ------
     ValueError
-        If ``kind`` is unknown, there are no modes, or a mode is out of range.
+        If there are no modes, or a mode is out of range.
 
     """
-    if kind not in SHAPERS:
-        raise ValueError(f"kind must be one of {sorted(SHAPERS)}, got {kind!r}")
     omegas, zetas = np.broadcast_arrays(np.atleast_1d(omegas), np.atleast_1d(zetas))
     if omegas.ndim != 1 or omegas.size == 0:
         raise ValueError("omegas must be a non-empty 1-D array")
-    return convolve(*(SHAPERS[kind](w, z, **kw) for w, z in zip(omegas, zetas, strict=True)))
+    return convolve(*(design(w, z, **kw) for w, z in zip(omegas, zetas, strict=True)))

@@ -9,11 +9,9 @@ shaper's amplitudes are positive and sum to one, so the limits hold as well.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from ..move import Move, PolySegment, retarget_at_rest
+from ..move import PolySegment
 from .impulse import Shaper
 
 UNSHAPED = Shaper(np.array([1.0]), np.array([0.0]))
@@ -51,49 +49,3 @@ def staircase(step_times, step_sizes, shaper: Shaper, scale: float) -> list[Poly
     levels[np.abs(levels) < 1e-12 * scale] = 0.0
     return [PolySegment(float(d), (float(a),)) for d, a in zip(np.diff(edges), levels,
                                                                   strict=True)]
-
-
-@dataclass(frozen=True)
-class TorbPlanner:
-    """Rest-to-rest TORB moves, optionally convolved with an impulse shaper.
-
-    Attributes
-    ----------
-    method : str
-        ``torb``, ``zv``, ``zvd`` or ``ei``.
-    max_velocity, max_acceleration : float
-        Limits [m/s], [m/s^2].
-    shaper : Shaper
-        The (multi-mode) impulse shaper, or :data:`UNSHAPED`.
-
-    """
-
-    method: str
-    max_velocity: float
-    max_acceleration: float
-    shaper: Shaper = UNSHAPED
-
-    @property
-    def command_length(self) -> float:
-        """Return the accelerate part of a long move [s]: ramp plus shaper duration."""
-        return self.max_velocity / self.max_acceleration + self.shaper.duration
-
-    @property
-    def cruise_velocity(self) -> float:
-        """Return the cruise velocity of moves long enough to reach it [m/s]."""
-        return self.max_velocity
-
-    def plan(self, position: float, goal: float, velocity: float = 0.0) -> Move:
-        """Return the move from rest at ``position`` to rest at ``goal``."""
-        if velocity != 0.0:
-            raise ValueError(f'{self.method} plans from rest only')
-        distance = goal - position
-        if distance == 0.0:
-            return Move.rest(position)
-        times, sizes = bang_coast_bang(distance, self.max_velocity, self.max_acceleration)
-        return Move.of(position, 0.0,
-                       staircase(times, sizes, self.shaper, self.max_acceleration), goal)
-
-    def retarget(self, move: Move, t: float, goal: float) -> Move:
-        """Queue ``goal`` until the move has ended (see :func:`~..move.retarget_at_rest`)."""
-        return retarget_at_rest(self, move, t, goal)

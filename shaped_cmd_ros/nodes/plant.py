@@ -36,25 +36,21 @@ Exit
 from __future__ import annotations
 
 import math
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
 
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from ..config import PLANT_PARAMS, ConfigError, PlantConfig, parse_ros_args
+from ..config import PLANT_PARAMS, PlantConfig
 from ..plant.pendulum import Pendulum, make_state, step_rk4
 from .params import declare_params, read_config
+from .runner import run_node
 
 NODE_NAME = 'plant'
 
@@ -67,8 +63,6 @@ SETPOINT_TIMEOUT = 0.1
 #: ms), so the trolley still integrates every setpoint for as long as it was current;
 #: beyond it the simulation pauses rather than run a long burst on a stale input.
 MAX_CATCH_UP = 0.05
-#: Longest time [s] before the node notices SIGINT or SIGTERM.
-SHUTDOWN_POLL = 0.1
 #: Shortest interval [s] between two warnings about ignored setpoints or a lagging clock.
 WARN_PERIOD = 1.0
 
@@ -213,65 +207,11 @@ class PlantNode(Node):
         self._publisher.publish(msg)
 
 
-@contextmanager
-def stop_on_signals():
-    """Turn SIGINT and SIGTERM into an event that the spin loop checks, while in the block.
-
-    rclpy's own handlers shut the context down from another thread, so a callback still
-    running finds its publisher invalid and raises. With the event, the loop ends first
-    and the node is destroyed after its last callback. Main thread only.
-
-    Yields
-    ------
-    threading.Event
-        Set by either signal.
-
-    """
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _error(message: str) -> int:
-    print(f'plant_node: error: {message}', file=sys.stderr)
-    return 2
-
-
 def main(args=None) -> int:
     """Run the node until SIGINT or SIGTERM; return the exit code (2 for bad parameters)."""
-    argv = sys.argv if args is None else args
-    with stop_on_signals() as stop:
-        try:
-            # Read the parameter files first: a missing or malformed one then gives one
-            # clear line instead of rcl's generic "Failed to parse global arguments".
-            parse_ros_args(argv[1:], NODE_NAME)
-            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-        except ConfigError as exc:
-            return _error(str(exc))
-        except RuntimeError as exc:  # rclpy's RCLError: rcl refused the arguments
-            return _error(str(exc).split(', at ')[0])
-        # The events executor dispatches a callback in a fraction of the time of the
-        # single-threaded one, which at 1 kHz is much of the node's load.
-        executor = EventsExecutor()
-        node = None
-        try:
-            node = PlantNode()
-            executor.add_node(node)
-            while not stop.is_set():
-                executor.spin_once(timeout_sec=SHUTDOWN_POLL)
-        except ConfigError as exc:
-            return _error(str(exc))
-        finally:
-            executor.shutdown()
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    # The events executor dispatches a callback in a fraction of the time of the
+    # single-threaded one, which at 1 kHz is much of the node's load.
+    return run_node('plant_node', NODE_NAME, PlantNode, args, EventsExecutor)
 
 
 if __name__ == '__main__':

@@ -66,215 +66,28 @@ from __future__ import annotations
 
 import math
 import sys
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
-import numpy as np
-import rclpy
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig, parse_ros_args
-from ..design import DesignError, make_planner
-from ..move import Move
+from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig
+from ..design import DesignError
+from ..move import PlanningError
+from ..planners import make_planner
+from ..stream import GoalRejected, Setpoint, Stream
 from .params import declare_params, read_config, validate_changes
+from .runner import run_node
 
 NODE_NAME = 'shaper'
 #: Period of the status published when nothing changes [s].
 STATUS_PERIOD = 1.0
-#: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
-LIMIT_TOLERANCE = 1e-9
-#: Rate at which a planned move is sampled to check it against ``position_limits`` [Hz]:
-#: between samples a move passes an extremum by at most max_acceleration / (8 rate^2).
-EXTENT_RATE = 1000.0
-#: Replanning attempts for one goal before it is refused (each doubles the lead time).
-RETARGET_ATTEMPTS = 6
-
-
-class GoalRejected(ValueError):
-    """A goal that the node refuses; ``str()`` is the reason."""
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    """One sample of the stream: time since the move began [s], p [m], v [m/s], a [m/s^2]."""
-
-    time_from_start: float
-    position: float
-    velocity: float
-    acceleration: float
-
-
-class Stream:
-    """The current move on a monotonic clock, sampled at the clock's present.
-
-    One thread samples (the stream's) while one other thread starts or retargets moves
-    (the goals'). Free of ROS, so that the sample-at-time logic can be tested with an
-    injected clock.
-
-    Parameters
-    ----------
-    position : float
-        Held position at start [m].
-    clock : callable
-        Returns monotonic seconds (``time.monotonic`` by default).
-    period : float
-        Sample period [s]: the least lead time of a retarget.
-
-    """
-
-    def __init__(self, position: float, clock: Callable[[], float] = time.monotonic,
-                 period: float = 0.002):
-        self._clock = clock
-        self._period = period
-        self._lock = threading.Lock()
-        self._move = Move.rest(position)
-        self._moving = False
-        self._start = clock()
-        self._planner = None
-        # time_from_start of the latest sample of the current move: a retarget may only
-        # switch after it.
-        self._last_t = -math.inf
-        # Duration of the latest retarget computation on the clock [s]; the first guess
-        # covers a PIC of several modes on a slow machine.
-        self._retarget_cost = 0.05
-        self.last_move: Move | None = None
-
-    @property
-    def moving(self) -> bool:
-        """Return True while a move is in progress."""
-        return self._moving
-
-    @property
-    def move(self) -> Move:
-        """Return the current move (``Move.rest`` of the held position when idle)."""
-        return self._move
-
-    @property
-    def planner(self):
-        """Return the planner of the current move, None when idle."""
-        return self._planner if self._moving else None
-
-    def sample(self) -> tuple[Setpoint, bool]:
-        """Return the setpoint for the present, and True if it ended the move.
-
-        The time is rounded to whole nanoseconds before sampling, as
-        ``time_from_start`` carries it, so that the published message is the move's
-        exact value at the published time.
-        """
-        with self._lock:
-            move = self._move
-            if not self._moving:
-                return Setpoint(0.0, move.end_position, 0.0, 0.0), False
-            t = round((self._clock() - self._start) * 1e9) / 1e9
-            if t >= move.duration:
-                self._move = Move.rest(move.end_position)
-                self._moving = False
-                self._planner = None
-                return Setpoint(0.0, move.end_position, 0.0, 0.0), True
-            self._last_t = t
-        # Moves are immutable: sampling outside the lock keeps a goal from waiting on it.
-        return Setpoint(t, *move.at(t)), False
-
-    def extent(self) -> tuple[float, float]:
-        """Return the lowest and highest position [m] of the motion from now on."""
-        with self._lock:
-            move, moving, t = self._move, self._moving, self._clock() - self._start
-        if not moving:
-            return move.end_position, move.end_position
-        return _extent(move, t)
-
-    def go(self, goal: float, planner, limits: tuple = ()) -> Move | None:
-        """Start a move to ``goal`` [m], or retarget the one in progress.
-
-        Parameters
-        ----------
-        goal : float
-            Finite target position [m].
-        planner
-            Plans a move from rest (an idle stream); a move in progress is retargeted by
-            its own planner.
-        limits : tuple
-            ``(min, max)`` [m] that the new motion must stay within, or empty.
-
-        Returns
-        -------
-        Move or None
-            The move now streamed, or None if the goal asked for no change.
-
-        Raises
-        ------
-        GoalRejected
-            The new motion would leave ``limits``, or replanning kept falling behind.
-        DesignError, ValueError
-            From the planner.
-
-        """
-        lead = max(2.0 * self._period, 2.0 * self._retarget_cost)
-        for _ in range(RETARGET_ATTEMPTS):
-            with self._lock:
-                move, start, moving, own = self._move, self._start, self._moving, self._planner
-                now = self._clock()
-            if goal == move.end_position:
-                return None
-            if moving:
-                t = now - start + lead
-                new = own.retarget(move, t, goal)
-                self._retarget_cost = self._clock() - now
-            else:
-                new, t = planner.plan(move.end_position, goal), 0.0
-            _check_limits(new, t, limits, goal)
-            with self._lock:
-                if self._move is not move:
-                    continue  # the move ended (or changed) meanwhile: plan again from now
-                if moving and self._last_t > t:
-                    # A sample went out past the requested switch: ask again, further ahead.
-                    lead = max(2.0 * lead, 2.0 * self._retarget_cost)
-                    continue
-                if not moving:
-                    self._start = self._clock()
-                    self._planner = planner
-                    self._last_t = -math.inf
-                self._move = new
-                self._moving = True
-                self.last_move = new
-                return new
-        raise GoalRejected(f'replanning to {goal:g} m kept falling behind the stream')
-
-
-def _extent(move: Move, t0: float) -> tuple[float, float]:
-    """Return min and max of the move's position from t0 [s] to its end [m].
-
-    Sampled at :data:`EXTENT_RATE` and at both ends.
-    """
-    t0 = min(max(t0, 0.0), move.duration)
-    n = max(2, int(math.ceil((move.duration - t0) * EXTENT_RATE)) + 1)
-    p = move.sample(np.linspace(t0, move.duration, n))[0]
-    return float(p.min()), float(p.max())
-
-
-def _check_limits(move: Move, t0: float, limits: tuple, goal: float) -> None:
-    """Raise :class:`GoalRejected` if the move is not finite or leaves ``limits`` after t0."""
-    if not np.all(np.isfinite(move.state)):
-        raise GoalRejected(f'the move to {goal:g} m is not finite (design failure)')
-    if not limits:
-        return
-    # A shape whose velocity overshoots reverses briefly before the goal: check the path,
-    # not only the goal.
-    low, high = _extent(move, t0)
-    if low < limits[0] - LIMIT_TOLERANCE or high > limits[1] + LIMIT_TOLERANCE:
-        raise GoalRejected(f'the move to {goal:g} m would pass [{low:.6g}, {high:.6g}] m, '
-                           f'outside position_limits {list(limits)}')
-
-
 def _duration(seconds: float) -> Duration:
     sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
     return Duration(sec=int(sec), nanosec=int(nanosec))
@@ -284,12 +97,16 @@ class ShaperNode(Node):
     """The ``shaper`` node (see the module docstring for its interface).
 
     Spin the node and its :attr:`stream_node` in two executors on two threads, as
-    :func:`main` does; the stream node only carries the setpoint timer.
+    :func:`main` does (:func:`.runner.run_node` spins the ``threaded_nodes``); the stream
+    node only carries the setpoint timer.
 
     Parameters
     ----------
     clock : callable
         Monotonic seconds of the stream (``time.monotonic``); injectable for tests.
+    planner : Planner, optional
+        The planner of exactly these parameters, designed already (the harness designs
+        each once); by default the node designs it.
     **kwargs
         Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
 
@@ -309,11 +126,12 @@ class ShaperNode(Node):
 
     """
 
-    def __init__(self, *, clock: Callable[[], float] = time.monotonic, **kwargs):
+    def __init__(self, *, clock: Callable[[], float] = time.monotonic, planner=None,
+                 **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         declare_params(self, SHAPER_PARAMS)
         self._config = read_config(self, SHAPER_PARAMS, ShaperConfig)
-        self._planner = make_planner(self._config)
+        self._planner = make_planner(self._config) if planner is None else planner
         self._pending = None  # (config, planner) validated, waiting for rclpy to store it
         self._last_rejection = ''
         period = 1.0 / self._config.sample_rate
@@ -336,6 +154,7 @@ class ShaperNode(Node):
                                 context=self.context, use_global_arguments=False,
                                 start_parameter_services=False, enable_rosout=False)
         self.stream_node.create_timer(period, self._on_tick, clock=steady)
+        self.threaded_nodes = (self.stream_node,)
         self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -385,10 +204,10 @@ class ShaperNode(Node):
         try:
             move = self.stream.go(goal, self._planner, cfg.position_limits)
         except (GoalRejected, DesignError) as exc:
-            self._reject(f'goal {goal:g} m refused: {exc}')
+            self._reject(f'goal {goal!r} m refused: {exc}')
             return
-        except (ValueError, ArithmeticError) as exc:  # a planner failure must not stop us
-            self._reject(f'goal {goal:g} m refused: planning failed: {exc}')
+        except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
+            self._reject(f'goal {goal!r} m refused: planning failed: {exc}')
             return
         if move is None:
             return
@@ -487,81 +306,9 @@ class ShaperNode(Node):
             values=[KeyValue(key=k, value=v) for k, v in values.items()]))
 
 
-def _error(message: str) -> int:
-    # One line, whatever the message: a YAML error, for one, spans several.
-    print('shaper_node: error: ' + ' '.join(line.strip() for line in message.splitlines()),
-          file=sys.stderr)
-    return 2
-
-
-def _spin(executor) -> None:
-    """Spin until shutdown; a signal's shutdown of the context is the normal end."""
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException, ShutdownException):
-        pass
-    except RuntimeError:
-        # rclpy's RCLError from a callback that was publishing as a signal shut the
-        # context down; anything else is a real failure.
-        if executor.context.ok():
-            raise
-
-
-def _run() -> int:
-    # The executors come first: one made after a signal has shut the context down fails
-    # half-built, and its destructor then prints a traceback.
-    stream_executor, executor = SingleThreadedExecutor(), SingleThreadedExecutor()
-    stream_thread = threading.Thread(target=_spin, args=(stream_executor,),
-                                     name='setpoint stream', daemon=True)
-    node = None
-    try:
-        node = ShaperNode()
-        # A design holds the GIL for up to a second; by default the stream's thread would
-        # get it back only every 5 ms, a stall of several periods: switch within one.
-        sys.setswitchinterval(min(sys.getswitchinterval(), 0.25 / node.config.sample_rate))
-        # Two single-threaded executors, the stream's on a thread of its own: measured
-        # faster than one multi-threaded executor with a callback group per side
-        # (bench/bench_stream.py).
-        stream_executor.add_node(node.stream_node)
-        executor.add_node(node)
-        stream_thread.start()
-        _spin(executor)
-    finally:
-        stream_executor.shutdown()
-        executor.shutdown()
-        if stream_thread.is_alive():
-            stream_thread.join()
-        if node is not None:
-            node.destroy_node()
-    return 0
-
-
 def main(args=None) -> int:
     """Run the node until SIGINT or SIGTERM; return the exit code (2 for bad parameters)."""
-    argv = sys.argv if args is None else args
-    try:
-        # Read the parameter files first: a missing or malformed one then gives one
-        # clear line instead of rcl's own "Failed to parse global arguments" as well.
-        parse_ros_args(argv[1:], NODE_NAME)
-        rclpy.init(args=argv)
-    except ConfigError as exc:
-        return _error(str(exc))
-    except RuntimeError as exc:  # rclpy's RCLError: rcl refused the arguments
-        return _error(str(exc).split(', at ')[0])
-    try:
-        return _run()
-    except (ConfigError, DesignError) as exc:
-        return _error(str(exc))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0  # a signal before the executors spun
-    except RuntimeError:
-        # rclpy's RCLError from publishing (the first status, say) just as a signal shut
-        # the context down; anything else is a real failure.
-        if rclpy.ok():
-            raise
-        return 0
-    finally:
-        rclpy.try_shutdown()
+    return run_node('shaper_node', NODE_NAME, ShaperNode, args)
 
 
 if __name__ == '__main__':

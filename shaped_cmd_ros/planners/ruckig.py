@@ -78,3 +78,8 @@ class RuckigPlanner:
             a = 0.0
         return Move.of(move.position, move.velocity, kept + tuple(self._solve(p, v, a, goal)),
                        goal)
+
+
+def build(cfg) -> RuckigPlanner:
+    """Return the Ruckig planner of a configuration (``max_jerk`` 0: unlimited)."""
+    return RuckigPlanner(cfg.max_velocity, cfg.max_acceleration, cfg.max_jerk)

@@ -1,0 +1,250 @@
+"""Shaper and plant in one process, in closed loop over the topics: the demo's and tests' rig.
+
+For one move a fresh ``shaper`` (:class:`~shaped_cmd_ros.nodes.shaper.ShaperNode`) and a
+fresh ``plant`` (:class:`~shaped_cmd_ros.nodes.plant.PlantNode`, at rest at its
+``initial_position``) spin in one executor with a recorder, under a namespace of their
+own, and talk over the topics as separate processes would: the recorder sends the
+``goal``, the shaper streams ``setpoint``, the plant integrates it and publishes
+``joint_states``, which the recorder keeps. The swing left after the stop is max |theta_i|
+over every cable and over a window from the end of the planned move, the move's start
+being the last rest state before the trolley moves.
+
+Time is real time, on a clock that both nodes share (:class:`StallFreeClock`): when the
+machine starves the process for more than one setpoint period, the clock leaves the
+stall out, so shaper and plant pause together instead of the plant missing setpoints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from .config import PlantConfig, ShaperConfig
+from .nodes.plant import PlantNode
+from .nodes.shaper import ShaperNode
+
+#: Default swing window after the move [s]: 1.5 periods of the slowest mode of the
+#: quintuple rig (4.71 rad/s), so every mode shows its amplitude, and seven methods
+#: still run in about a minute of real time.
+SWING_WINDOW = 2.0
+#: Longest wait for the nodes to connect, and for the trolley to start after the goal [s].
+CONNECT_TIMEOUT = 10.0
+# Every joint_states message is one plant step: a queue of a few hundred milliseconds of
+# them survives a stalled callback without losing any.
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One closed-loop move, as the plant reported it.
+
+    Attributes
+    ----------
+    method : str
+        The shaper's method.
+    move_time : float
+        Duration of the planned move [s].
+    t : numpy.ndarray
+        (K,) time from the start of the move [s] (``header.stamp`` of joint_states).
+    position : numpy.ndarray
+        (K,) trolley position [m].
+    theta : numpy.ndarray
+        (K, N) cable angles [rad], top to bottom.
+    peak_acceleration : float
+        Largest trolley acceleration that the plant integrated [m/s^2].
+    swing : float
+        Max |theta_i| over every cable and over the window after the move [rad].
+    window : float
+        Length of that window [s].
+    left_out : float
+        Stall time that the shared clock left out [s] (0 when the machine kept up).
+
+    """
+
+    method: str
+    move_time: float
+    t: np.ndarray
+    position: np.ndarray
+    theta: np.ndarray
+    peak_acceleration: float
+    swing: float
+    window: float
+    left_out: float
+
+
+class Recorder(Node):
+    """Publishes the goal and keeps every joint_states message of the plant."""
+
+    def __init__(self, **kwargs):
+        super().__init__('demo_recorder', **kwargs)
+        self.states = []
+        self.goal = self.create_publisher(Float64, 'goal', 10)
+        self.create_subscription(JointState, 'joint_states', self.states.append, RECORD_QOS)
+
+
+class StallFreeClock:
+    """Monotonic seconds that leave out the stalls of the process, for nodes to share.
+
+    It follows ``time.monotonic`` but advances by at most ``max_gap`` between two
+    readings. The nodes read it at every callback, so the gaps are normally well under a
+    millisecond; when a busy machine starves the process for longer, every node that
+    shares the clock sees the same short pause instead of a jump, and the shaper's samples
+    and the plant's steps stay in step. One thread only.
+
+    Parameters
+    ----------
+    max_gap : float
+        Largest advance between two readings [s].
+
+    """
+
+    def __init__(self, max_gap: float):
+        self.max_gap = max_gap
+        self.left_out = 0.0  # stall time taken out so far [s]
+        self._real = time.monotonic()
+        self._now = self._real
+
+    def __call__(self) -> float:
+        """Return the current time [s]."""
+        real = time.monotonic()
+        gap = real - self._real
+        self._real = real
+        if gap > self.max_gap:
+            self.left_out += gap - self.max_gap
+            gap = self.max_gap
+        self._now += gap
+        return self._now
+
+
+def swing_after(t, theta, start: float, window: float) -> float:
+    """Return max |theta| [rad] over all cables for ``start <= t <= start + window``.
+
+    Parameters
+    ----------
+    t : array_like
+        (K,) sample times [s].
+    theta : array_like
+        (K, N) cable angles [rad].
+    start, window : float
+        Start and length of the window [s].
+
+    """
+    t = np.asarray(t)
+    inside = (t >= start) & (t <= start + window)
+    return float(np.max(np.abs(np.asarray(theta)[inside]))) if np.any(inside) else np.nan
+
+
+def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: float,
+             window: float = SWING_WINDOW, namespace: str = '/demo', stop=None) -> Run:
+    """Run one move of the real nodes in closed loop, in real time, and measure it.
+
+    Shaper and plant share a :class:`StallFreeClock` with a gap of one setpoint period, so
+    that a stall of the process pauses both rather than making the plant miss setpoints.
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+        An initialised context.
+    shaper : ShaperConfig
+        Parameters of the ``shaper`` node.
+    plant : PlantConfig
+        Parameters of the ``plant`` node.
+    planner : Planner
+        The planner of ``shaper``, designed once by the caller: the shaper node takes it
+        instead of designing its own.
+    goal : float
+        Target position [m], not the shaper's ``initial_position``.
+    window : float
+        Time after the end of the move over which the swing is measured [s].
+    namespace : str
+        Namespace of the nodes and so of their topics.
+    stop : threading.Event, optional
+        Ends the run early when set (see :func:`~shaped_cmd_ros.nodes.runner.stop_on_signals`).
+
+    Returns
+    -------
+    Run
+        The record and its figures of merit.
+
+    Raises
+    ------
+    RuntimeError
+        If the nodes do not connect or the trolley does not start moving in time.
+    KeyboardInterrupt
+        When ``stop`` is set.
+
+    """
+    planned = planner.plan(shaper.initial_position, goal)
+    clock = StallFreeClock(1.0 / shaper.sample_rate)
+    nodes = [
+        ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
+                   parameter_overrides=_overrides(shaper)),
+        PlantNode(clock=clock, context=context, namespace=namespace,
+                  parameter_overrides=_overrides(plant)),
+        Recorder(context=context, namespace=namespace),
+    ]
+    plant_node, recorder = nodes[1], nodes[2]
+    # The shaper's setpoint timer lives on a node of its own; in this one executor a goal
+    # callback delays the plant by the design time too, which its catch-up absorbs.
+    nodes.append(nodes[0].stream_node)
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+
+    def spin_until(done, timeout, what):
+        deadline = time.monotonic() + timeout
+        while not done():
+            if stop is not None and stop.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{what} within {timeout:g} s')
+            executor.spin_once(timeout_sec=0.05)
+
+    try:
+        spin_until(lambda: (recorder.goal.get_subscription_count() > 0
+                            and plant_node.receiving and recorder.states),
+                   CONNECT_TIMEOUT, 'the shaper and the plant did not connect')
+        del recorder.states[:-1]  # the last rest state before the goal
+        recorder.goal.publish(Float64(data=float(goal)))
+        spin_until(lambda: recorder.states[-1].velocity[0] != 0.0,
+                   CONNECT_TIMEOUT, 'the trolley did not start moving')
+        # The move starts with the last state at rest and ends move_time later, on the
+        # plant's clock.
+        first = next(i for i, m in enumerate(recorder.states) if m.velocity[0] != 0.0)
+        start = _stamp(recorder.states[first - 1])
+        end = start + planned.duration + window
+        spin_until(lambda: _stamp(recorder.states[-1]) >= end,
+                   planned.duration + window + CONNECT_TIMEOUT, 'the move did not end')
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+    t = np.array([_stamp(m) for m in recorder.states]) - start
+    q = np.array([m.position for m in recorder.states])
+    v = np.array([m.velocity[0] for m in recorder.states])
+    # Each message is one step of 1 / rate: a gap of several steps is a lost message or a
+    # pause of the plant, and the velocity change is spread over it.
+    steps = np.maximum(1.0, np.round(np.diff(t) * plant.rate))
+    peak = float(np.max(np.abs(np.diff(v) * plant.rate / steps)))
+    return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], peak,
+               swing_after(t, q[:, 1:], planned.duration, window), window, clock.left_out)
+
+
+def _overrides(cfg) -> list[Parameter]:
+    # The nodes declare with dynamic typing and check the values themselves, so rclpy's
+    # inference of the type is enough; the tuples of a config become lists.
+    return [Parameter(k, value=list(v) if isinstance(v, tuple) else v)
+            for k, v in dataclasses.asdict(cfg).items()]
+
+
+def _stamp(msg: JointState) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec

@@ -1,0 +1,134 @@
+"""Running a node as an executable: the one ``main`` of ``shaper_node`` and ``plant_node``.
+
+The minimal pattern of the rclpy examples (init, make the node, spin, destroy it, shut
+down), with what a machine's nodes need on top:
+
+* the parameter files are read before ``rclpy.init``, so a missing or malformed one gives
+  one clear line instead of rcl's generic "Failed to parse global arguments";
+* a bad parameter or an infeasible design ends the program with one line on stderr,
+  ``<program>: error: <reason>``, and exit code 2;
+* SIGINT and SIGTERM set an event that the spin loops check (rclpy's own handlers are
+  off): the loops end first and the node is destroyed after its last callback, so no
+  callback finds its publisher gone; the exit code is then 0.
+
+A node may carry ``threaded_nodes``: nodes spun by executors of their own on threads of
+their own (the shaper's setpoint stream), so that a long callback of the main node never
+holds them up.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from contextlib import contextmanager
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..config import ConfigError, parse_ros_args
+from ..design import DesignError
+
+#: Longest time [s] before a spin loop notices SIGINT or SIGTERM.
+SHUTDOWN_POLL = 0.1
+#: Longest time [s] that a thread holding the GIL keeps it before a threaded node's
+#: executor may run: Python's default of 5 ms would stall a 500 Hz stream for periods.
+SWITCH_INTERVAL = 2.5e-4
+
+
+def error(program: str, message: str) -> int:
+    """Print ``program: error: message`` on one line to stderr; return exit code 2."""
+    # One line, whatever the message: a YAML error, for one, spans several.
+    print(f'{program}: error: ' + ' '.join(line.strip() for line in message.splitlines()),
+          file=sys.stderr)
+    return 2
+
+
+@contextmanager
+def stop_on_signals():
+    """Turn SIGINT and SIGTERM into an event that the spin loops check, while in the block.
+
+    Main thread only.
+
+    Yields
+    ------
+    threading.Event
+        Set by either signal.
+
+    """
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _spin(executor, stop: threading.Event) -> None:
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=SHUTDOWN_POLL)
+
+
+def run_node(program: str, node_name: str, make_node: Callable[[], object], argv=None,
+             executor_class=SingleThreadedExecutor) -> int:
+    """Run the node that ``make_node()`` builds until SIGINT or SIGTERM.
+
+    Parameters
+    ----------
+    program : str
+        The executable's name, for error lines.
+    node_name : str
+        The node's name: the sections of the parameter files that apply.
+    make_node : callable
+        Builds the node once rclpy is initialised; may raise
+        :class:`~shaped_cmd_ros.config.ConfigError` or
+        :class:`~shaped_cmd_ros.design.DesignError`.
+    argv : list of str, optional
+        The command line, program name first (``sys.argv`` by default).
+    executor_class : type
+        Executor of the main node.
+
+    Returns
+    -------
+    int
+        0 after a signal, 2 for bad parameters or an infeasible design.
+
+    """
+    argv = sys.argv if argv is None else argv
+    with stop_on_signals() as stop:
+        try:
+            parse_ros_args(argv[1:], node_name)
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except ConfigError as exc:
+            return error(program, str(exc))
+        except RuntimeError as exc:  # rclpy's RCLError: rcl refused the arguments
+            return error(program, str(exc).split(', at ')[0])
+        executor = executor_class()
+        side, threads, node = [], [], None
+        try:
+            node = make_node()
+            for extra in getattr(node, 'threaded_nodes', ()):
+                sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+                side.append(SingleThreadedExecutor())
+                side[-1].add_node(extra)
+                threads.append(threading.Thread(target=_spin, args=(side[-1], stop),
+                                                name=extra.get_name(), daemon=True))
+                threads[-1].start()
+            executor.add_node(node)
+            _spin(executor, stop)
+        except (ConfigError, DesignError) as exc:
+            return error(program, str(exc))
+        finally:
+            stop.set()
+            for thread in threads:
+                thread.join()
+            for ex in side + [executor]:
+                ex.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,11 @@
+"""Planners: one per family of methods, and the registry that names them.
+
+``base`` holds the :class:`~.base.Planner` protocol, ``registry`` the table of methods;
+``shaped`` (PIC, WIC), ``torb`` (TORB and the impulse-shaped TORB) and ``ruckig`` the
+planners themselves.
+"""
+
+from .base import Planner
+from .registry import METHODS, REGISTRY, make_planner
+
+__all__ = ['METHODS', 'REGISTRY', 'Planner', 'make_planner']

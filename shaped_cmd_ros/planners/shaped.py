@@ -1,0 +1,148 @@
+"""PIC and WIC moves: shaped velocity changes joined by cruise segments.
+
+Builds the design that a configuration asks for (square, minimum time or frequency band;
+with derivative constraints and virtual frequencies) and plans moves from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..commands.shape import Shape
+from ..design import DesignError, design_shaped
+from ..modes import Modes
+from ..move import Move, PolySegment, ShapedSegment
+
+
+@dataclass(frozen=True)
+class ShapedPlanner:
+    """Plans PIC/WIC moves: shaped velocity changes joined by cruise segments.
+
+    Every segment starts with the design modes at rest and leaves them at rest (zero
+    residual, by superposition), so a move may be replanned wherever the modes are at
+    rest: during cruise or rest at once, during a shaped segment at its end.
+
+    Attributes
+    ----------
+    method : str
+        The family that made the shape, for reports.
+    shape : Shape
+        Unit-integral shape of the accelerate segment.
+    tau : float
+        Its length [s]; every velocity change of every move takes tau.
+    velocity : float
+        Largest velocity change of one segment [m/s], the cruise velocity of long moves:
+        any |dv| <= velocity keeps the segment within the design's acceleration.
+
+    """
+
+    method: str
+    shape: Shape
+    tau: float
+    velocity: float
+
+    @property
+    def command_length(self) -> float:
+        """Return tau [s], the length of each accelerate or decelerate segment."""
+        return self.tau
+
+    @property
+    def cruise_velocity(self) -> float:
+        """Return the cruise velocity of moves long enough to reach it [m/s]."""
+        return self.velocity
+
+    def _segment(self, dv: float) -> ShapedSegment:
+        return ShapedSegment(self.shape, self.tau, dv)
+
+    def plan(self, position: float, goal: float, velocity: float = 0.0) -> Move:
+        """Return the move from (position, velocity), modes at rest, to rest at ``goal``.
+
+        From rest: accelerate to ``V = min(velocity, |d| / tau)``, cruise, decelerate (the
+        two shaped segments alone cover V tau, so a short move lowers V and has no
+        cruise). From a cruise at V0: change to a new V without reversing and stop at the
+        goal; if the goal is closer than the stopping distance or behind, stop first and
+        move back from rest.
+        """
+        distance = goal - position
+        if velocity == 0.0 and distance == 0.0:
+            return Move.rest(position)
+        # Distance covered by the velocity change 0 -> dv: dv tau c, c = int int g.
+        c = float(self.shape(np.array([1.0]), -2)[0])
+        direction = np.sign(velocity) if velocity != 0.0 else np.sign(distance)
+        ahead = direction * distance
+        speed0 = abs(velocity)
+        stop_distance = speed0 * self.tau * (1.0 - c)
+        if ahead < stop_distance * (1.0 - 1e-12):
+            stop = Move.of(position, velocity, [self._segment(-velocity)])
+            rest = self.plan(stop.end_position, goal)
+            return Move.of(position, velocity, stop.segments + rest.segments, goal)
+        # Without cruise, V0 -> V -> 0 covers V0 tau (1 - c) + V tau.
+        speed = min(self.velocity, (ahead - stop_distance) / self.tau)
+        cruise = (ahead - stop_distance - speed * self.tau) / speed if speed > 0.0 else 0.0
+        change = speed != speed0
+        if not change:
+            cruise += self.tau  # a velocity change of zero is a cruise of tau
+        segments = [self._segment(direction * (speed - speed0)) if change else None,
+                    PolySegment(cruise) if cruise > 0.0 else None,
+                    self._segment(-direction * speed) if speed > 0.0 else None]
+        return Move.of(position, velocity, [s for s in segments if s is not None], goal)
+
+    def retarget(self, move: Move, t: float, goal: float) -> Move:
+        """Return ``move`` replanned to ``goal`` from the first time >= t the modes are at rest.
+
+        The result equals ``move`` up to that switch time, so position, velocity and
+        acceleration stay continuous (the switch is where the acceleration and its
+        derivative are zero).
+        """
+        switch = move.next_switch(t)
+        kept = move.until(switch)
+        p, v = move.state_at(switch)
+        tail = self.plan(p, goal, v)
+        return Move.of(move.position, move.velocity, kept + tail.segments, goal)
+
+
+def virtual_modes(cfg) -> Modes | None:
+    """Return the virtual modes of ``extra_frequencies``, or None.
+
+    A virtual frequency takes the damping ratio of the nearest physical mode: it stands
+    for that mode shifted by a modelling error.
+    """
+    if not cfg.extra_frequencies:
+        return None
+    modes = cfg.modes
+    near = [int(np.argmin(np.abs(modes.omega - w))) for w in cfg.extra_frequencies]
+    return Modes(cfg.extra_frequencies, modes.zeta[near])
+
+
+def build(cfg) -> ShapedPlanner:
+    """Return the PIC or WIC planner of a :class:`~shaped_cmd_ros.config.ShaperConfig`.
+
+    Raises
+    ------
+    DesignError
+        When the request cannot be met.
+
+    """
+    modes = cfg.modes
+    extra = virtual_modes(cfg)
+    try:
+        design_modes = modes + extra if extra is not None else modes
+    except ValueError as exc:
+        raise DesignError(f'extra_frequencies: {exc}') from None
+    derivative = (Modes(modes.omega[[k - 1 for k in cfg.derivative_modes]],
+                        modes.zeta[[k - 1 for k in cfg.derivative_modes]])
+                  if cfg.derivative_modes else None)
+    if cfg.minimum_time:
+        from ..commands import optimal
+        d = optimal.minimum_time(cfg.method, design_modes, cfg.max_velocity,
+                                 cfg.max_acceleration, derivative)
+    elif cfg.frequency_tolerance > 0.0:
+        from ..commands import optimal
+        d = optimal.robust(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
+                           cfg.frequency_tolerance, cfg.residual_tolerance, derivative)
+    else:
+        d = design_shaped(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
+                          cfg.command_length, derivative)
+    return ShapedPlanner(cfg.method, d.shape, d.tau, d.velocity)

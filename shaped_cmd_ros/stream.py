@@ -1,0 +1,192 @@
+"""The setpoint stream: the current move on a monotonic clock, sampled at the present.
+
+ROS-free, so that the sample-at-time logic, goals, retargeting and the limit checks are
+tested with an injected clock; :mod:`shaped_cmd_ros.nodes.shaper` only translates its
+setpoints into messages.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .move import Move
+
+#: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
+LIMIT_TOLERANCE = 1e-9
+#: Replanning attempts for one goal before it is refused (each doubles the lead time).
+RETARGET_ATTEMPTS = 6
+
+
+class GoalRejected(ValueError):
+    """A goal that the node refuses; ``str()`` is the reason."""
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One sample of the stream: time since the move began [s], p [m], v [m/s], a [m/s^2]."""
+
+    time_from_start: float
+    position: float
+    velocity: float
+    acceleration: float
+
+
+class Stream:
+    """The current move on a monotonic clock, sampled at the clock's present.
+
+    One thread samples (the stream's) while one other thread starts or retargets moves
+    (the goals'). Free of ROS, so that the sample-at-time logic can be tested with an
+    injected clock.
+
+    Parameters
+    ----------
+    position : float
+        Held position at start [m].
+    clock : callable
+        Returns monotonic seconds (``time.monotonic`` by default).
+    period : float
+        Sample period [s]: the least lead time of a retarget.
+
+    """
+
+    def __init__(self, position: float, clock: Callable[[], float] = time.monotonic,
+                 period: float = 0.002):
+        self._clock = clock
+        self._period = period
+        self._lock = threading.Lock()
+        self._move = Move.rest(position)
+        self._moving = False
+        self._start = clock()
+        self._planner = None
+        # time_from_start of the latest sample of the current move: a retarget may only
+        # switch after it.
+        self._last_t = -math.inf
+        # Duration of the latest retarget computation on the clock [s]; the first guess
+        # covers a PIC of several modes on a slow machine.
+        self._retarget_cost = 0.05
+        self.last_move: Move | None = None
+
+    @property
+    def moving(self) -> bool:
+        """Return True while a move is in progress."""
+        return self._moving
+
+    @property
+    def move(self) -> Move:
+        """Return the current move (``Move.rest`` of the held position when idle)."""
+        return self._move
+
+    @property
+    def planner(self):
+        """Return the planner of the current move, None when idle."""
+        return self._planner if self._moving else None
+
+    def sample(self) -> tuple[Setpoint, bool]:
+        """Return the setpoint for the present, and True if it ended the move.
+
+        The time is rounded to whole nanoseconds before sampling, as
+        ``time_from_start`` carries it, so that the published message is the move's
+        exact value at the published time.
+        """
+        with self._lock:
+            move = self._move
+            if not self._moving:
+                return Setpoint(0.0, move.end_position, 0.0, 0.0), False
+            t = round((self._clock() - self._start) * 1e9) / 1e9
+            if t >= move.duration:
+                self._move = Move.rest(move.end_position)
+                self._moving = False
+                self._planner = None
+                return Setpoint(0.0, move.end_position, 0.0, 0.0), True
+            self._last_t = t
+        # Moves are immutable: sampling outside the lock keeps a goal from waiting on it.
+        return Setpoint(t, *move.at(t)), False
+
+    def extent(self) -> tuple[float, float]:
+        """Return the lowest and highest position [m] of the motion from now on."""
+        with self._lock:
+            move, moving, t = self._move, self._moving, self._clock() - self._start
+        if not moving:
+            return move.end_position, move.end_position
+        return move.extent(t)
+
+    def go(self, goal: float, planner, limits: tuple = ()) -> Move | None:
+        """Start a move to ``goal`` [m], or retarget the one in progress.
+
+        Parameters
+        ----------
+        goal : float
+            Finite target position [m].
+        planner
+            Plans a move from rest (an idle stream); a move in progress is retargeted by
+            its own planner.
+        limits : tuple
+            ``(min, max)`` [m] that the new motion must stay within, or empty.
+
+        Returns
+        -------
+        Move or None
+            The move now streamed, or None if the goal asked for no change.
+
+        Raises
+        ------
+        GoalRejected
+            The new motion would leave ``limits``, or replanning kept falling behind.
+        DesignError, ValueError
+            From the planner.
+
+        """
+        lead = max(2.0 * self._period, 2.0 * self._retarget_cost)
+        for _ in range(RETARGET_ATTEMPTS):
+            with self._lock:
+                move, start, moving, own = self._move, self._start, self._moving, self._planner
+                now = self._clock()
+            if goal == move.end_position:
+                return None
+            if moving:
+                t = now - start + lead
+                new = own.retarget(move, t, goal)
+                self._retarget_cost = self._clock() - now
+            else:
+                new, t = planner.plan(move.end_position, goal), 0.0
+            check_limits(new, t, limits, goal)
+            with self._lock:
+                if self._move is not move:
+                    continue  # the move ended (or changed) meanwhile: plan again from now
+                if moving and self._last_t > t:
+                    # A sample went out past the requested switch: ask again, further ahead.
+                    lead = max(2.0 * lead, 2.0 * self._retarget_cost)
+                    continue
+                if not moving:
+                    self._start = self._clock()
+                    self._planner = planner
+                    self._last_t = -math.inf
+                self._move = new
+                self._moving = True
+                self.last_move = new
+                return new
+        raise GoalRejected(f'replanning to {goal!r} m kept falling behind the stream')
+
+
+def check_limits(move: Move, t0: float, limits: tuple, goal: float) -> None:
+    """Raise :class:`GoalRejected` if the move is not finite or leaves ``limits`` after t0.
+
+    From the move's exact extrema (:meth:`Move.extent`), so the cost of the check does
+    not grow with the distance.
+    """
+    if not np.all(np.isfinite(move.state)):
+        raise GoalRejected(f'the move to {goal!r} m is not finite (design failure)')
+    if not limits:
+        return
+    # A shape whose velocity overshoots reverses briefly before the goal: check the path,
+    # not only the goal.
+    low, high = move.extent(t0)
+    if low < limits[0] - LIMIT_TOLERANCE or high > limits[1] + LIMIT_TOLERANCE:
+        raise GoalRejected(f'the move to {goal!r} m would pass [{low!r}, {high!r}] m, '
+                           f'outside position_limits {list(limits)}')

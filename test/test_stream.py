@@ -1,0 +1,172 @@
+"""The setpoint stream without ROS: sample-at-time, goals, retargeting, limits.
+
+Every expected value comes from the core (``make_planner``, ``Move.sample``) at the times
+the stream sampled, on a clock that only the test moves.
+"""
+
+import os
+
+import installed
+import numpy as np
+import pytest
+
+from shaped_cmd_ros.config import ShaperConfig, load_params_file
+from shaped_cmd_ros.move import Move, PolySegment
+from shaped_cmd_ros.planners import make_planner
+from shaped_cmd_ros.stream import GoalRejected, Stream
+
+QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
+CFG = ShaperConfig.from_values(load_params_file(QUINTUPLE, 'shaper'))
+RATE = CFG.sample_rate
+EXACT = 1e-9  # the stream is the design, to rounding
+
+
+@pytest.fixture(scope='module')
+def pic():
+    """Return the planner of the quintuple config, as the node designs it."""
+    return make_planner(CFG)
+
+
+def test_stream_publishes_the_move_at_the_clock_time_whatever_the_tick_times(pic, manual_clock):
+    clock = manual_clock
+    stream = Stream(0.0, clock, 1.0 / RATE)
+    assert stream.sample() == (stream.sample()[0], False)
+    assert stream.sample()[0].position == 0.0 and not stream.moving
+    move = stream.go(0.2, pic)
+    assert stream.moving and move.end_position == pytest.approx(0.2, abs=1e-12)
+    start = clock.now
+    rng = np.random.default_rng(1)
+    seen, ended = [], 0
+    while ended == 0:
+        # Irregular ticks, some far later than a period: each sample is the move's at
+        # its own time, so jitter and late ticks change only where the samples fall.
+        clock.now += rng.choice([0.3, 1.0, 1.7, 25.0]) / RATE
+        sp, end = stream.sample()
+        ended += end
+        seen.append((clock.now, sp))
+    *moving, (_, last) = seen
+    for now, sp in moving:
+        # The clock's time since the start, in the whole nanoseconds of time_from_start.
+        assert sp.time_from_start == round((now - start) * 1e9) / 1e9
+        p, v, a = move.sample(np.array([sp.time_from_start]))
+        assert (sp.position, sp.velocity, sp.acceleration) == (p[0], v[0], a[0])
+    assert len(moving) > 100
+    assert (last.time_from_start, last.velocity, last.acceleration) == (0.0, 0.0, 0.0)
+    assert last.position == move.end_position and not stream.moving
+    assert stream.sample() == (last, False)
+
+
+def test_a_goal_at_the_current_position_or_goal_changes_nothing(pic, manual_clock):
+    clock = manual_clock
+    stream = Stream(0.1, clock)
+    assert stream.go(0.1, pic) is None and not stream.moving
+    move = stream.go(0.3, pic)
+    clock.now += 0.5
+    assert stream.go(move.end_position, pic) is None and stream.move is move
+
+
+def test_a_goal_while_accelerating_takes_effect_once_the_segment_has_ended(pic, manual_clock):
+    clock = manual_clock
+    stream = Stream(0.0, clock, 1.0 / RATE)
+    first = stream.go(0.6, pic)
+    clock.now += 0.5  # inside the accelerate segment (tau = 1.09 s): modes not at rest
+    final = stream.go(0.1, pic)
+    tau = pic.command_length
+    kept = np.linspace(0.0, tau, 1000)  # at tau itself f(0) of the next shape: 0 to rounding
+    for x, y in zip(first.sample(kept), final.sample(kept), strict=True):
+        assert np.max(np.abs(x - y)) <= EXACT
+    later = np.linspace(tau + 0.01, first.duration, 100)
+    assert np.all(first.sample(later)[1] != final.sample(later)[1])  # it stops from tau on
+    assert final.end_position == pytest.approx(0.1, abs=1e-12)
+
+
+class SlowPlanner:
+    """A planner whose retarget takes ``delay`` seconds of the fake clock.
+
+    Meanwhile the stream goes on sampling, as the stream thread does during a replanning.
+    """
+
+    def __init__(self, planner, clock, stream, delay, growth=1.0):
+        self.planner, self.clock, self.stream, self.delay = planner, clock, stream, delay
+        self.growth = growth  # factor on the delay from one retarget to the next
+        self.method, self.command_length = planner.method, planner.command_length
+        self.requests, self.samples = [], []
+
+    def plan(self, position, goal, velocity=0.0):
+        """Plan as the wrapped planner."""
+        return self.planner.plan(position, goal, velocity)
+
+    def retarget(self, move, t, goal):
+        """Retarget as the wrapped planner, sampling the stream while the clock runs."""
+        self.requests.append(t)
+        steps = 10
+        for _ in range(steps):
+            self.clock.now += self.delay / steps
+            self.samples.append(self.stream.sample()[0])
+        self.delay *= self.growth
+        return self.planner.retarget(move, t, goal)
+
+
+def test_a_retarget_switches_only_after_every_published_sample(pic, manual_clock):
+    clock = manual_clock
+    stream = Stream(0.0, clock, 1.0 / RATE)
+    slow = SlowPlanner(pic, clock, stream, delay=0.2)
+    first = stream.go(0.6, slow)
+    clock.now += 1.5  # cruising
+    final = stream.go(0.1, slow)
+    # Too slow for the first lead: asked again with longer leads until no sample had gone
+    # out past the requested switch; every sample taken meanwhile is the final move's.
+    assert len(slow.requests) > 1 and slow.requests == sorted(slow.requests)
+    assert slow.samples[-1].time_from_start <= slow.requests[-1]
+    for sp in slow.samples:
+        p, v, a = final.sample(np.array([sp.time_from_start]))
+        assert (sp.position, sp.velocity, sp.acceleration) == (p[0], v[0], a[0])
+    t = np.linspace(0.0, slow.requests[-1], 500)
+    for x, y in zip(first.sample(t), final.sample(t), strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert final.end_position == pytest.approx(0.1, abs=1e-12)
+
+
+def test_a_replanning_that_never_keeps_up_is_refused(pic, manual_clock):
+    clock = manual_clock
+    stream = Stream(0.0, clock, 1.0 / RATE)
+    first = stream.go(50.0, pic)  # long enough not to end during the attempts
+    clock.now += 1.5
+    # Each attempt takes longer than the lead it was given, however it grows.
+    hopeless = SlowPlanner(pic, clock, stream, delay=0.2, growth=3.0)
+    stream._planner = hopeless  # the move's own planner retargets it
+    with pytest.raises(GoalRejected, match='falling behind'):
+        stream.go(0.1, pic)
+    assert stream.move is first
+
+
+class OvershootPlanner:
+    """Every move goes up to 1 m before it comes back to 0.2 m."""
+
+    method, command_length = 'overshoot', 1.0
+
+    def plan(self, position, goal, velocity=0.0):
+        """Return the overshooting move."""
+        return Move.of(position, 0.0, [PolySegment(1.0, (1.0,)), PolySegment(1.0, (-1.0,)),
+                                       PolySegment(1.0, (-0.8,)), PolySegment(1.0, (0.8,))])
+
+
+def test_a_move_that_would_pass_a_limit_is_refused(manual_clock):
+    stream = Stream(0.0, manual_clock)
+    move = OvershootPlanner().plan(0.0, 0.2)
+    assert move.end_position == pytest.approx(0.2)
+    with pytest.raises(GoalRejected, match='outside position_limits'):
+        stream.go(0.2, OvershootPlanner(), (-0.5, 0.5))
+    assert not stream.moving
+    assert stream.go(0.2, OvershootPlanner(), (-0.5, 1.0)) is not None
+
+
+def test_a_far_goal_is_checked_from_the_exact_extrema_at_a_cost_independent_of_distance(
+        pic, manual_clock):
+    # Sampling the path at 1 kHz asked 24 TiB for 1e9 m; the extrema are a few roots.
+    stream = Stream(0.0, manual_clock, 1.0 / RATE)
+    with pytest.raises(GoalRejected, match='outside position_limits'):
+        stream.go(1e9, pic, (-1.0, 1e9 - 1.0))
+    move = stream.go(1e9, pic, (-1.0, 1e9))
+    assert move.duration > 3e9 and move.end_position == 1e9
+    assert move.extent() == (0.0, 1e9)
