@@ -1,10 +1,11 @@
-"""ROS isolation and rclpy fixtures shared by the whole suite.
+"""ROS isolation, rclpy fixtures and markers shared by the whole suite.
 
 Imported by pytest before any test module, so the environment below is in place before
 anything imports or initialises rclpy, and the executables that tests start inherit it:
 
-* ``ROS_DOMAIN_ID`` from the pid, in 1..101 (0 is everybody's default), so that two test
-  runs on one machine, or a test run and a running system, do not see each other;
+* ``ROS_DOMAIN_ID`` in 1..101 (0 is everybody's default), held by an exclusive lock on a
+  file for the whole run (:func:`_claim_domain`), so that two test runs on one machine
+  never share one, whatever their pids;
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and no static peers, so that nothing leaves
   the machine.
 
@@ -27,22 +28,76 @@ Fixtures
     the test if it is not true within ``timeout`` seconds (for conditions, never for
     timings).
 
-After every test the process-wide default log level is set back to INFO:
-``rclpy.init(args=[..., '--log-level', 'warn'])`` in one test (a tool's ``main`` run
-in-process) would otherwise silence the INFO lines of every later test.
+Markers (registered in ``pytest.ini``)
+--------------------------------------
+``ros``
+    The test needs the ROS middleware or the colcon install. Every test that uses a ROS
+    fixture is marked here; the node modules mark themselves, and a test that runs an
+    installed executable carries it too.
+``slow``
+    The test takes more than about a second. ``pytest -m "not slow and not ros"`` is the
+    core lane, seconds long; ``make test`` runs everything.
+
+After every test every matplotlib figure is closed, and the process-wide default log
+level is set back to INFO: ``rclpy.init(args=[..., '--log-level', 'warn'])`` in one test
+(a tool's ``main`` run in-process) would otherwise silence the INFO lines of every later
+test.
 """
 
+import fcntl
 import os
 import sys
+import tempfile
 import threading
 import time
 
 import pytest
 
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 101)
+#: The ROS fixtures: a test that uses one (directly or through another fixture) is ``ros``.
+ROS_FIXTURES = {'ros_context', 'ros_module_context', 'spin_in_background'}
+_held_locks = []
+
+
+def _claim_domain() -> int:
+    """Return a ROS domain in 1..101 that no other test run on this machine holds.
+
+    Each run keeps an exclusive lock on one file per domain for as long as it lives (the
+    kernel drops it when the process ends, however it ends). Starting from the pid
+    spreads the runs; a domain held by another run is skipped.
+    """
+    start = os.getpid() % 101
+    for k in range(101):
+        domain = 1 + (start + k) % 101
+        path = os.path.join(tempfile.gettempdir(), f'shaped_cmd_ros.ros_domain.{domain}.lock')
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _held_locks.append(fd)
+        return domain
+    raise RuntimeError('every ROS domain 1..101 is held by another test run')
+
+
+os.environ['ROS_DOMAIN_ID'] = str(_claim_domain())
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; it would override the range
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that uses a ROS fixture as ``ros``."""
+    for item in items:
+        if ROS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.ros)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    if 'matplotlib.pyplot' in sys.modules:
+        sys.modules['matplotlib.pyplot'].close('all')
 
 
 def _context():

@@ -10,6 +10,8 @@ import pytest
 from shaped_cmd_ros.cli import demo
 from shaped_cmd_ros.design import DesignError
 
+pytestmark = pytest.mark.ros  # the nodes, the middleware and the install
+
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 PNG = b'\x89PNG\r\n\x1a\n'
 

@@ -82,6 +82,7 @@ def test_bad_parameters_give_one_line_and_exit_2(capsys, args, words):
     assert err.count('\n') == 1 and err.startswith('design: error: ') and words in err
 
 
+@pytest.mark.ros
 def test_installed_executable(tmp_path):
     """The colcon-installed script runs as ros2 run would run it."""
     exe, env = installed.executable('design'), installed.env()

@@ -26,6 +26,8 @@ from shaped_cmd_ros.config import PlantConfig, parse_ros_args
 from shaped_cmd_ros.nodes.plant import MAX_CATCH_UP, SETPOINT_TIMEOUT, PlantNode
 from shaped_cmd_ros.plant.pendulum import Pendulum, make_state, simulate, split_state
 
+pytestmark = pytest.mark.ros  # the nodes, the middleware and the install
+
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 PLANT_VALUES = parse_ros_args(['--ros-args', '--params-file', QUINTUPLE], 'plant')[0]
 RATE = PLANT_VALUES['rate']

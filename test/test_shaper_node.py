@@ -39,6 +39,8 @@ from shaped_cmd_ros.nodes.shaper import ShaperNode
 from shaped_cmd_ros.planners import make_planner
 from shaped_cmd_ros.residual import residual
 
+pytestmark = pytest.mark.ros  # the nodes, the middleware and the install
+
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 VALUES = load_params_file(QUINTUPLE, 'shaper')
 CFG = ShaperConfig.from_values(VALUES)
