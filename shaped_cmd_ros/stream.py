@@ -21,6 +21,10 @@ from .move import Move
 LIMIT_TOLERANCE = 1e-9
 #: Replanning attempts for one goal before it is refused (each doubles the lead time).
 RETARGET_ATTEMPTS = 6
+#: Gap between two samples of a move, in sample periods, beyond which the stream counts
+#: a stall of its own thread and shifts the move's time base (see :meth:`Stream.sample`).
+#: Timer jitter on a busy machine stays well below (p99 about one period).
+STALL_PERIODS = 5
 
 
 class GoalRejected(ValueError):
@@ -70,7 +74,12 @@ class Stream:
         # Duration of the latest retarget computation on the clock [s]; the first guess
         # covers a PIC of several modes on a slow machine.
         self._retarget_cost = 0.05
+        self._last_sample = None  # clock time of the latest sample of a move [s]
         self.last_move: Move | None = None
+        #: Stalls of the stream (gaps beyond :data:`STALL_PERIODS`) and the time the
+        #: moves were shifted by for them [s].
+        self.stalls = 0
+        self.stalled_time = 0.0
 
     @property
     def moving(self) -> bool:
@@ -93,12 +102,28 @@ class Stream:
         The time is rounded to whole nanoseconds before sampling, as
         ``time_from_start`` carries it, so that the published message is the move's
         exact value at the published time.
+
+        Stalls: when the stream itself was held up for more than :data:`STALL_PERIODS`
+        periods during a move (a paused process, a starved thread), the move's time base
+        is shifted by the gap less one period, so the stream resumes one sample after
+        where it stopped instead of jumping to where the move would be by now (0.15 m
+        after a 0.5 s stall at cruise): a drive sees its setpoint pause, never jump.
+        :attr:`stalls` and :attr:`stalled_time` count them.
         """
         with self._lock:
             move = self._move
+            now = self._clock()
             if not self._moving:
+                self._last_sample = None
                 return Setpoint(0.0, move.end_position, 0.0, 0.0), False
-            t = round((self._clock() - self._start) * 1e9) / 1e9
+            if self._last_sample is not None and \
+                    now - self._last_sample > STALL_PERIODS * self._period:
+                shift = now - self._last_sample - self._period
+                self._start += shift
+                self.stalls += 1
+                self.stalled_time += shift
+            self._last_sample = now
+            t = round((now - self._start) * 1e9) / 1e9
             if t >= move.duration:
                 self._move = Move.rest(move.end_position)
                 self._moving = False
@@ -142,20 +167,50 @@ class Stream:
             From the planner.
 
         """
+        def compute(move, moving, own, t):
+            if goal == move.end_position:
+                return None
+            return own.retarget(move, t, goal) if moving else planner.plan(move.end_position, goal)
+
+        return self._install(compute, planner, limits, f'replanning to {goal!r} m')
+
+    def stop(self) -> Move | None:
+        """Bring the move in progress to rest as early as its planner allows.
+
+        ``planner.stop`` from the first instant a switch can be installed (the modes at
+        rest, for the shaped methods). Queued goals are dropped. A stop is never refused
+        for ``position_limits``: it ends inside the motion already accepted.
+
+        Returns
+        -------
+        Move or None
+            The move now streamed, or None when idle.
+
+        """
+        def compute(move, moving, own, t):
+            return own.stop(move, t) if moving else None
+
+        return self._install(compute, None, (), 'stopping')
+
+    def _install(self, compute, planner, limits: tuple, what: str) -> Move | None:
+        """Install ``compute(move, moving, own planner, t)`` as the move streamed.
+
+        t is the earliest switch time on the move's own time (now plus a lead); the new
+        move is installed only if no sample past t has gone out, else computed again
+        further ahead, at most :data:`RETARGET_ATTEMPTS` times.
+        """
         lead = max(2.0 * self._period, 2.0 * self._retarget_cost)
         for _ in range(RETARGET_ATTEMPTS):
             with self._lock:
                 move, start, moving, own = self._move, self._start, self._moving, self._planner
                 now = self._clock()
-            if goal == move.end_position:
+            t = now - start + lead if moving else 0.0
+            new = compute(move, moving, own, t)
+            if new is None:
                 return None
             if moving:
-                t = now - start + lead
-                new = own.retarget(move, t, goal)
                 self._retarget_cost = self._clock() - now
-            else:
-                new, t = planner.plan(move.end_position, goal), 0.0
-            check_limits(new, t, limits, goal)
+            check_limits(new, t, limits, new.end_position)
             with self._lock:
                 if self._move is not move:
                     continue  # the move ended (or changed) meanwhile: plan again from now
@@ -167,11 +222,12 @@ class Stream:
                     self._start = self._clock()
                     self._planner = planner
                     self._last_t = -math.inf
+                    self._last_sample = None
                 self._move = new
                 self._moving = True
                 self.last_move = new
                 return new
-        raise GoalRejected(f'replanning to {goal!r} m kept falling behind the stream')
+        raise GoalRejected(f'{what} kept falling behind the stream')
 
 
 def check_limits(move: Move, t0: float, limits: tuple, goal: float) -> None:

@@ -456,3 +456,39 @@ def test_bad_parameter_files_give_one_error_line_and_exit_code_2(tmp_path, text,
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and 'error' in lines[0] and words in lines[0], proc.stderr
+
+
+def test_a_signal_mid_move_stops_the_machine_with_a_shaped_stop_then_exits(
+        ros_context, spin_in_background, wait_until):
+    """SIGINT at cruise: the stream goes on to a shaped stop at rest, then exit code 0."""
+    probe = Probe(ros_context)
+    spin_in_background(probe)
+    proc = subprocess.Popen(
+        [installed.executable('shaper_node'), '--ros-args', '--params-file', QUINTUPLE],
+        env=installed.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: probe.goal_pub.get_subscription_count() > 0 and probe.setpoints,
+                   60.0, 'the shaper did not start')
+        mark = len(probe.setpoints)
+        probe.send(1.0)
+        tau = make_planner(CFG).command_length
+        # Signal once the move is cruising (past the accelerate segment).
+        wait_until(lambda: probe.setpoints[-1][0] > (tau + 0.2) * 1e9, 30.0, 'no cruise')
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert 'Traceback' not in err
+    wait_until(lambda: len(probe.setpoints) > mark, 5.0)
+    t, p, v, a = probe.since(mark)
+    moving = t > 0
+    t, p, v, a = t[moving], p[moving], v[moving], a[moving]
+    # It stopped short of the goal, at rest, within two command lengths of the signal...
+    assert p[-1] < 1.0 - 0.05 and abs(v[-1]) < 0.3 * 0.02
+    planned = make_planner(CFG).plan(0.0, 1.0)
+    assert t[-1] < planned.duration
+    # ... and every sample is a move that stays within the limits without a jump.
+    assert np.max(np.abs(v)) <= CFG.max_velocity * (1 + 1e-9)
+    assert np.max(np.abs(a)) <= CFG.max_acceleration * (1 + 1e-9)
+    assert np.all(np.abs(np.diff(p)) <= CFG.max_velocity * np.diff(t) * (1 + 1e-6) + 1e-12)

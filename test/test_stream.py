@@ -10,10 +10,12 @@ import installed
 import numpy as np
 import pytest
 
+from shaped_cmd_ros.analysis import sample_times
 from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.move import Move, PolySegment
 from shaped_cmd_ros.planners import make_planner
-from shaped_cmd_ros.stream import GoalRejected, Stream
+from shaped_cmd_ros.residual import residual
+from shaped_cmd_ros.stream import STALL_PERIODS, GoalRejected, Stream
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 CFG = ShaperConfig.from_values(load_params_file(QUINTUPLE, 'shaper'))
@@ -38,9 +40,9 @@ def test_stream_publishes_the_move_at_the_clock_time_whatever_the_tick_times(pic
     rng = np.random.default_rng(1)
     seen, ended = [], 0
     while ended == 0:
-        # Irregular ticks, some far later than a period: each sample is the move's at
-        # its own time, so jitter and late ticks change only where the samples fall.
-        clock.now += rng.choice([0.3, 1.0, 1.7, 25.0]) / RATE
+        # Irregular ticks, some late by up to the stall threshold: each sample is the
+        # move's at its own time, so jitter and late ticks change only where they fall.
+        clock.now += rng.choice([0.3, 1.0, 1.7, STALL_PERIODS]) / RATE
         sp, end = stream.sample()
         ended += end
         seen.append((clock.now, sp))
@@ -54,6 +56,71 @@ def test_stream_publishes_the_move_at_the_clock_time_whatever_the_tick_times(pic
     assert (last.time_from_start, last.velocity, last.acceleration) == (0.0, 0.0, 0.0)
     assert last.position == move.end_position and not stream.moving
     assert stream.sample() == (last, False)
+    assert stream.stalls == 0
+
+
+def test_a_stall_of_the_stream_pauses_the_move_instead_of_jumping(pic, manual_clock):
+    """Held up beyond STALL_PERIODS, the stream resumes one period after where it stopped."""
+    stream = Stream(0.0, manual_clock, 1.0 / RATE)
+    move = stream.go(0.5, pic)
+    times = []
+    for gap in [1.0] * 300 + [250.0] + [1.0] * 10 + [STALL_PERIODS + 0.5] + [1.0] * 10:
+        manual_clock.now += gap / RATE  # a 0.5 s stall (SIGSTOP), then one just beyond
+        sp, _ = stream.sample()
+        times.append(sp.time_from_start)
+        p, v, a = move.at(sp.time_from_start)
+        assert (sp.position, sp.velocity, sp.acceleration) == (p, v, a)
+    steps = np.diff(times) * RATE
+    assert np.allclose(steps, 1.0, atol=1e-6)  # no jump anywhere: the move time paused
+    assert stream.stalls == 2
+    assert stream.stalled_time == pytest.approx((249.0 + STALL_PERIODS - 0.5) / RATE)
+
+
+@pytest.mark.parametrize('method', ['pic', 'wic', 'torb', 'zvd', 'ruckig'])
+def test_stop_brings_every_method_to_rest_early_and_continuously(method, manual_clock):
+    planner = make_planner(CFG.for_method(method))
+    stream = Stream(0.0, manual_clock, 1.0 / RATE)
+    first = stream.go(2.0, planner)
+    manual_clock.now += 0.4 * first.duration
+    stopped = stream.stop()
+    assert stopped.end_velocity == pytest.approx(0.0, abs=1e-9)
+    # The shaped methods and Ruckig stop early; TORB-like ones finish the motion.
+    assert stopped.duration <= first.duration
+    # Equal up to the switch, then at rest within the limits, with no jump.
+    t = np.linspace(0.0, stopped.duration, 20001)
+    p, v, a = stopped.sample(t)
+    assert np.max(np.abs(v)) <= CFG.max_velocity * (1 + 1e-9)
+    assert np.max(np.abs(a)) <= CFG.max_acceleration * (1 + 1e-9)
+    assert np.max(np.abs(np.diff(p))) < CFG.max_velocity * t[1] * 1.01
+    kept = t <= 0.4 * first.duration
+    np.testing.assert_allclose(p[kept], first.sample(t[kept])[0], rtol=0, atol=1e-12)
+    if method in ('pic', 'wic', 'ruckig'):
+        assert stopped.duration < first.duration
+    if method in ('pic', 'wic'):
+        # At most the segment in progress and one shaped stop: within two tau.
+        assert stopped.duration <= 0.4 * first.duration + 2 * planner.command_length + 1e-9
+        res = residual(stopped.sample(sample_times(stopped.duration, RATE))[2], 1 / RATE,
+                       CFG.modes, velocity=planner.cruise_velocity)
+        assert np.max(res) < 1e-4  # the sampling bound of test_move, at 500 Hz
+    again = stream.stop()  # from a little later: it cannot end later
+    assert again.duration <= stopped.duration + 1e-9
+    assert again.end_velocity == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_flood_of_goals_during_a_rest_to_rest_move_keeps_one_pending(manual_clock):
+    """TORB and the impulse shapers queue a goal until rest: a newer one replaces it."""
+    planner = make_planner(CFG.for_method('zvd'))
+    stream = Stream(0.0, manual_clock, 1.0 / RATE)
+    first = stream.go(1.0, planner)
+    rng = np.random.default_rng(3)
+    for goal in rng.uniform(-1.0, 1.0, 200):
+        manual_clock.now += 1e-3
+        stream.go(float(goal), planner)
+    last = stream.move
+    assert last.end_position == pytest.approx(goal, abs=1e-9)
+    # The move in progress, then one move to the latest goal: no backlog.
+    assert last.duration == pytest.approx(
+        first.duration + planner.plan(1.0, float(goal)).duration, rel=1e-9)
 
 
 def test_a_goal_at_the_current_position_or_goal_changes_nothing(pic, manual_clock):
@@ -99,7 +166,7 @@ class SlowPlanner:
     def retarget(self, move, t, goal):
         """Retarget as the wrapped planner, sampling the stream while the clock runs."""
         self.requests.append(t)
-        steps = 10
+        steps = max(1, round(self.delay * RATE))  # a sample a period: no stall of the stream
         for _ in range(steps):
             self.clock.now += self.delay / steps
             self.samples.append(self.stream.sample()[0])

@@ -7,9 +7,12 @@ down), with what a machine's nodes need on top:
   one clear line instead of rcl's generic "Failed to parse global arguments";
 * a bad parameter or an infeasible design ends the program with one line on stderr,
   ``<program>: error: <reason>``, and exit code 2;
-* SIGINT and SIGTERM set an event that the spin loops check (rclpy's own handlers are
-  off): the loops end first and the node is destroyed after its last callback, so no
-  callback finds its publisher gone; the exit code is then 0.
+* SIGINT and SIGTERM set an event that the spin loop checks (rclpy's own handlers are
+  off): the loop ends first and the node is destroyed after its last callback, so no
+  callback finds its publisher gone; the exit code is then 0;
+* a node with ``wind_down()`` gets a bounded time to bring its machine to rest first:
+  ``wind_down()`` starts it and returns how long to wait at most [s], and the node is
+  spun until its ``at_rest`` is true, that time has passed, or a second signal comes.
 
 A node may carry ``threaded_nodes``: nodes spun by executors of their own on threads of
 their own (the shaper's setpoint stream), so that a long callback of the main node never
@@ -21,6 +24,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from contextlib import contextmanager
 
@@ -68,9 +72,18 @@ def stop_on_signals():
             signal.signal(sig, handler)
 
 
-def _spin(executor, stop: threading.Event) -> None:
-    while not stop.is_set():
+def _spin(executor, stop: threading.Event, until=lambda: False) -> None:
+    while not stop.is_set() and not until():
         executor.spin_once(timeout_sec=SHUTDOWN_POLL)
+
+
+def _wind_down(node, executor, stop: threading.Event) -> None:
+    """Give a node with ``wind_down`` its bounded time to come to rest after a signal."""
+    if not hasattr(node, 'wind_down'):
+        return
+    stop.clear()  # a second signal ends the wait
+    deadline = time.monotonic() + node.wind_down()
+    _spin(executor, stop, lambda: node.at_rest or time.monotonic() >= deadline)
 
 
 def run_node(program: str, node_name: str, make_node: Callable[[], object], argv=None,
@@ -108,22 +121,23 @@ def run_node(program: str, node_name: str, make_node: Callable[[], object], argv
         except RuntimeError as exc:  # rclpy's RCLError: rcl refused the arguments
             return error(program, str(exc).split(', at ')[0])
         executor = executor_class()
-        side, threads, node = [], [], None
+        side, threads, node, done = [], [], None, threading.Event()
         try:
             node = make_node()
             for extra in getattr(node, 'threaded_nodes', ()):
                 sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
                 side.append(SingleThreadedExecutor())
                 side[-1].add_node(extra)
-                threads.append(threading.Thread(target=_spin, args=(side[-1], stop),
+                threads.append(threading.Thread(target=_spin, args=(side[-1], done),
                                                 name=extra.get_name(), daemon=True))
                 threads[-1].start()
             executor.add_node(node)
             _spin(executor, stop)
+            _wind_down(node, executor, stop)
         except (ConfigError, DesignError) as exc:
             return error(program, str(exc))
         finally:
-            stop.set()
+            done.set()
             for thread in threads:
                 thread.join()
             for ex in side + [executor]:

@@ -59,7 +59,12 @@ that would exclude the motion in progress is refused.
 Exit
 ----
 A bad parameter file or value, or an infeasible design, gives one error line and exit code
-2; SIGINT and SIGTERM end the node with exit code 0.
+2. SIGINT and SIGTERM stop the machine before the node exits with code 0: goals are no
+longer taken, the move in progress gets the earliest stop its method allows (PIC, WIC: a
+shaped stop once the modes are at rest, at most two command lengths; Ruckig: braking
+within the limits; TORB and the impulse shapers: the rest-to-rest move in progress ends,
+any queued goal dropped), and the stream runs until the machine is at rest, at most
+:data:`SHUTDOWN_TIMEOUT` seconds. A second signal ends the node at once.
 """
 
 from __future__ import annotations
@@ -86,6 +91,8 @@ from .params import declare_params, read_config, validate_changes
 from .runner import run_node
 
 NODE_NAME = 'shaper'
+#: Longest time [s] that a signal leaves the stream running to bring the machine to rest.
+SHUTDOWN_TIMEOUT = 30.0
 #: Period of the status published when nothing changes [s].
 STATUS_PERIOD = 1.0
 def _duration(seconds: float) -> Duration:
@@ -134,6 +141,7 @@ class ShaperNode(Node):
         self._planner = make_planner(self._config) if planner is None else planner
         self._pending = None  # (config, planner) validated, waiting for rclpy to store it
         self._last_rejection = ''
+        self._closing = False  # a signal came: no more goals
         period = 1.0 / self._config.sample_rate
         self.stream = Stream(self._config.initial_position, clock, period)
         self._last_setpoint = Setpoint(0.0, self._config.initial_position, 0.0, 0.0)
@@ -193,6 +201,9 @@ class ShaperNode(Node):
 
     def _on_goal(self, msg: Float64) -> None:
         goal, cfg = msg.data, self._config
+        if self._closing:
+            self._reject(f'goal {goal!r} m refused: shutting down')
+            return
         if not math.isfinite(goal):
             self._reject(f'goal {goal} refused: not a finite position')
             return
@@ -267,6 +278,23 @@ class ShaperNode(Node):
             names = ', '.join(p.name for p in parameter_list)
             self._reject(f'parameters {names} not changed: {result.reason}')
         return result
+
+    # -- shutdown ---------------------------------------------------------------------
+
+    def wind_down(self) -> float:
+        """Stop taking goals and bring the motion to rest; return the longest wait [s]."""
+        self._closing = True
+        move = self.stream.stop()
+        if move is None:
+            return 0.0
+        self.get_logger().info(f'shutting down: stopping at {move.end_position!r} m, at rest '
+                               f'{move.duration:.3f} s after the start of the move')
+        return SHUTDOWN_TIMEOUT
+
+    @property
+    def at_rest(self) -> bool:
+        """Return True when no move is in progress."""
+        return not self.stream.moving
 
     def destroy_node(self) -> None:
         """Destroy the node and its stream node."""

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import numpy as np
+
 from ..move import Move
 
 
@@ -45,13 +47,49 @@ class Planner(Protocol):
         The result equals ``move`` up to its switch time, so the stream stays continuous.
         """
 
+    def stop(self, move: Move, t: float) -> Move:
+        """Return ``move`` brought to rest as early as the method allows from t [s] on.
+
+        Equal to ``move`` up to its switch time; any goal queued after the motion in
+        progress is dropped.
+        """
+
+
+#: Largest |velocity| [m/s] at a segment boundary that counts as rest: the closed-form
+#: sums of a move meet zero to rounding (Move.of accepts 1e-9 at a goal).
+REST_VELOCITY = 1e-9
+
+
+def next_rest(move: Move, t: float) -> float:
+    """Return the first time >= t [s] at which ``move`` is at rest.
+
+    At rest means a velocity within :data:`REST_VELOCITY` at a segment boundary (or in a
+    segment of zero acceleration): the end of the rest-to-rest motion in progress, before
+    anything queued after it; the move's end if it never rests before.
+    """
+    i = move.segment_at(t)
+    if i >= len(move.segments):
+        return max(t, move.duration)
+    if move.segments[i].quiescent and abs(move.state[i, 1]) <= REST_VELOCITY:
+        return max(t, 0.0)
+    rests = np.flatnonzero(np.abs(move.state[i + 1:, 1]) <= REST_VELOCITY)
+    return float(move.starts[i + 1 + rests[0]]) if rests.size else move.duration
+
+
+def stop_at_rest(move: Move, t: float) -> Move:
+    """Return ``move`` up to its next rest (:func:`next_rest`), anything queued dropped."""
+    rest = next_rest(move, t)
+    return Move.of(move.position, move.velocity, move.until(rest))
+
 
 def retarget_at_rest(planner, move: Move, t: float, goal: float) -> Move:
-    """Return ``move`` followed, once it has ended, by the planner's move to ``goal``.
+    """Return ``move`` up to its next rest, then the planner's move from there to ``goal``.
 
     The policy of the rest-to-rest baselines (TORB and impulse-shaped TORB): a goal during
-    a move takes effect when the move has come to rest.
+    a move takes effect when the motion in progress has come to rest. A goal queued
+    earlier (the motion after that rest) is replaced, never appended to: at most one
+    goal waits, so a flood of goals builds no backlog.
     """
-    kept = move.until(max(t, move.duration))
-    tail = planner.plan(move.end_position, goal)
-    return Move.of(move.position, move.velocity, kept + tail.segments, goal)
+    kept = stop_at_rest(move, t)
+    tail = planner.plan(kept.end_position, goal)
+    return Move.of(move.position, move.velocity, kept.segments + tail.segments, goal)

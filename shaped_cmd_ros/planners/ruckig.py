@@ -49,12 +49,17 @@ class RuckigPlanner:
         return self.max_velocity
 
     def _solve(self, position, velocity, acceleration, goal) -> list[PolySegment]:
-        from ruckig import InputParameter, Result, Ruckig, Trajectory
+        """Return the phases to rest at ``goal``, or (``goal`` None) to rest anywhere."""
+        from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
         inp = InputParameter(1)
         inp.current_position, inp.current_velocity = [position], [velocity]
         inp.current_acceleration = [acceleration]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = [goal], [0.0], [0.0]
+        if goal is None:
+            inp.control_interface = ControlInterface.Velocity
+        else:
+            inp.target_position = [goal]
+        inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
         inp.max_velocity, inp.max_acceleration = [self.max_velocity], [self.max_acceleration]
         inp.max_jerk = [self.max_jerk if self.max_jerk > 0.0 else math.inf]
         trajectory = Trajectory(1)
@@ -72,12 +77,16 @@ class RuckigPlanner:
 
     def retarget(self, move: Move, t: float, goal: float) -> Move:
         """Replan from the state at t, acceleration included: no jump in p, v or a."""
-        kept = move.until(t)
-        p, v, a = (float(x[0]) for x in move.sample([t]))
-        if t >= move.duration:
-            a = 0.0
-        return Move.of(move.position, move.velocity, kept + tuple(self._solve(p, v, a, goal)),
-                       goal)
+        return Move.of(move.position, move.velocity, self._from(move, t, goal), goal)
+
+    def stop(self, move: Move, t: float) -> Move:
+        """Brake to rest from the state at t as fast as the limits allow (anywhere)."""
+        return Move.of(move.position, move.velocity, self._from(move, t, None))
+
+    def _from(self, move: Move, t: float, goal) -> tuple:
+        """Return the segments of ``move`` up to t, then Ruckig's from its state there."""
+        p, v, a = move.at(t)
+        return move.until(t) + tuple(self._solve(p, v, a, goal))
 
 
 def build(cfg) -> RuckigPlanner:

@@ -102,6 +102,18 @@ class ShapedPlanner:
         tail = self.plan(p, goal, v)
         return Move.of(move.position, move.velocity, kept + tail.segments, goal)
 
+    def stop(self, move: Move, t: float) -> Move:
+        """Return ``move`` with one shaped stop from the first time >= t the modes rest.
+
+        At most the segment in progress and one segment of tau later the machine is at
+        rest, the modes too.
+        """
+        switch = move.next_switch(t)
+        kept = move.until(switch)
+        v = move.state_at(switch)[1]
+        return Move.of(move.position, move.velocity,
+                       kept + ((self._segment(-v),) if v != 0.0 else ()))
+
 
 def virtual_modes(cfg) -> Modes | None:
     """Return the virtual modes of ``extra_frequencies``, or None.

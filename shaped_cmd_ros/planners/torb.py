@@ -8,7 +8,7 @@ from ..commands import impulse
 from ..commands.impulse import Shaper
 from ..commands.torb import UNSHAPED, bang_coast_bang, staircase
 from ..move import Move
-from .base import retarget_at_rest
+from .base import retarget_at_rest, stop_at_rest
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,10 @@ class TorbPlanner:
     def retarget(self, move: Move, t: float, goal: float) -> Move:
         """Queue ``goal`` until the move has ended (see :func:`.base.retarget_at_rest`)."""
         return retarget_at_rest(self, move, t, goal)
+
+    def stop(self, move: Move, t: float) -> Move:
+        """Let the rest-to-rest motion in progress end; drop a queued goal."""
+        return stop_at_rest(move, t)
 
 
 def build(cfg) -> TorbPlanner:
