@@ -19,6 +19,10 @@ from .modes import Modes
 from .planners.registry import METHODS, OPTIONS, REGISTRY, taking
 
 REQUIRED = None  # default of a parameter that has none
+#: Most design modes (natural and extra frequencies together). The designs are verified
+#: up to 30 modes (the square conditions reach a condition number of 6e17 there); a
+#: thousand would take minutes of design for a system nobody can identify anyway.
+MAX_DESIGN_MODES = 30
 
 
 class ConfigError(ValueError):
@@ -199,6 +203,18 @@ class ShaperConfig:
             name, _, reason = str(exc).partition(': ')
             raise ConfigError(name, reason) from None
         n = len(modes)
+        if n + len(cfg.extra_frequencies) > MAX_DESIGN_MODES:
+            raise ConfigError('natural_frequencies', f'{n} modes and '
+                              f'{len(cfg.extra_frequencies)} extra frequencies: at most '
+                              f'{MAX_DESIGN_MODES} in all')
+        nyquist = math.pi * cfg.sample_rate
+        for name in ('natural_frequencies', 'extra_frequencies'):
+            high = [w for w in getattr(cfg, name) if w >= nyquist]
+            if high:
+                raise ConfigError(name, f'{high[0]!r} rad/s is at or above the Nyquist '
+                                  f'frequency pi * sample_rate = {nyquist!r} rad/s: setpoints '
+                                  'held for a sample period cannot cancel it; raise '
+                                  'sample_rate or leave the mode out')
         bad = [k for k in cfg.derivative_modes if not 1 <= k <= n]
         if bad:
             raise ConfigError('derivative_modes', f'mode numbers must be in 1..{n}, got {bad}')
