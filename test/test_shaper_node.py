@@ -28,7 +28,6 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from shaped_cmd_ros.analysis import sample_times
 from shaped_cmd_ros.config import SHAPER_PARAMS, ConfigError, ShaperConfig, load_params_file
-from shaped_cmd_ros.nodes import shaper as shaper_module
 from shaped_cmd_ros.nodes.params import (
     declare_params,
     read_config,
@@ -346,12 +345,14 @@ def test_parameter_changes_are_validated_and_apply_from_the_next_move(
     # accepted for a double.
     entered, gate = threading.Event(), threading.Event()
 
+    real_design = node._worker.design
+
     def held_design(cfg):
         entered.set()
         gate.wait(30.0)
-        return make_planner(cfg)
+        return real_design(cfg)  # in the design process, as the node does
 
-    monkeypatch.setattr(shaper_module, 'make_planner', held_design)
+    monkeypatch.setattr(node._worker, 'design', held_design)
     future = client.set_parameters([Parameter('max_acceleration', value=1)])
     wait_until(entered.is_set, 10.0, 'the redesign')
     during = len(probe.setpoints)
@@ -492,3 +493,55 @@ def test_a_signal_mid_move_stops_the_machine_with_a_shaped_stop_then_exits(
     assert np.max(np.abs(v)) <= CFG.max_velocity * (1 + 1e-9)
     assert np.max(np.abs(a)) <= CFG.max_acceleration * (1 + 1e-9)
     assert np.all(np.abs(np.diff(p)) <= CFG.max_velocity * np.diff(t) * (1 + 1e-6) + 1e-12)
+
+
+class Gaps(Node):
+    """Receives the setpoints and a plain timer's ticks; keeps the arrival times."""
+
+    def __init__(self, context):
+        super().__init__('gaps', context=context)
+        self.setpoints, self.ticks = [], []
+        self.create_subscription(JointTrajectoryPoint, 'setpoint',
+                                 lambda _: self.setpoints.append(time.monotonic()), 100)
+        self.create_subscription(Float64, 'tick', lambda _: self.ticks.append(time.monotonic()),
+                                 100)
+
+    @staticmethod
+    def largest(times, start, end):
+        """Return the largest gap [s] between arrivals within [start, end]."""
+        t = np.array([x for x in times if start <= x <= end])
+        return float(np.max(np.diff(t))) if t.size > 1 else math.inf
+
+
+def test_a_slow_design_never_stalls_the_stream(ros_context, spin_in_background, wait_until):
+    """A band design of seconds never stalls the stream.
+
+    ``shaper_node`` runs as its own process and designs in its design process; here, a
+    plain timer of the same rate, received over the same middleware, is the baseline
+    (this process stays idle, so a stall of the shaper's process shows as its own gap).
+    """
+    gaps = Gaps(ros_context)
+    pub = gaps.create_publisher(Float64, 'tick', 100)
+    gaps.create_timer(1.0 / RATE, lambda: pub.publish(Float64(data=0.0)))
+    spin_in_background(gaps)
+    proc = subprocess.Popen(
+        [installed.executable('shaper_node'), '--ros-args', '--params-file', QUINTUPLE],
+        env=installed.env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: len(gaps.setpoints) > 100, 60.0, 'the shaper never streamed')
+        client = AsyncParameterClient(gaps, 'shaper')
+        assert client.wait_for_services(10.0)
+        start = time.monotonic()
+        future = client.set_parameters([Parameter('frequency_tolerance', value=0.25)])
+        wait_until(future.done, 120.0, 'the band design')
+        end = time.monotonic()
+        assert future.result().results[0].successful
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
+    stream, timer = gaps.largest(gaps.setpoints, start, end), gaps.largest(gaps.ticks, start, end)
+    print(f'design {end - start:.2f} s: largest gap of the setpoints {1e3 * stream:.1f} ms, '
+          f'of a plain timer {1e3 * timer:.1f} ms')
+    assert end - start > 0.5  # long enough to stall a stream of the same process
+    # The stream is no worse than the plain timer but for jitter (a few periods).
+    assert stream <= max(2.0 * timer, timer + 10.0 / RATE)

@@ -10,6 +10,8 @@ down), with what a machine's nodes need on top:
 * SIGINT and SIGTERM set an event that the spin loop checks (rclpy's own handlers are
   off): the loop ends first and the node is destroyed after its last callback, so no
   callback finds its publisher gone; the exit code is then 0;
+* a node's ``interrupt`` event, if it has one, is set by the signal too, so that a long
+  callback (a design) can give up at once;
 * a node with ``wind_down()`` gets a bounded time to bring its machine to rest first:
   ``wind_down()`` starts it and returns how long to wait at most [s], and the node is
   spun until its ``at_rest`` is true, that time has passed, or a second signal comes.
@@ -59,12 +61,18 @@ def stop_on_signals():
     Yields
     ------
     threading.Event
-        Set by either signal.
+        Set by either signal; its attribute ``also``, a list of events, are set with it.
 
     """
     stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop.also = []
+
+    def handler(*_):
+        stop.set()
+        for event in stop.also:
+            event.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield stop
     finally:
@@ -124,6 +132,8 @@ def run_node(program: str, node_name: str, make_node: Callable[[], object], argv
         side, threads, node, done = [], [], None, threading.Event()
         try:
             node = make_node()
+            if hasattr(node, 'interrupt'):
+                stop.also.append(node.interrupt)
             for extra in getattr(node, 'threaded_nodes', ()):
                 sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
                 side.append(SingleThreadedExecutor())

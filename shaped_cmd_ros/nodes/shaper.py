@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections.abc import Callable
 
@@ -87,6 +88,7 @@ from ..design import DesignError
 from ..move import PlanningError
 from ..planners import make_planner
 from ..stream import GoalRejected, Setpoint, Stream
+from ..worker import DesignWorker
 from .params import declare_params, read_config, validate_changes
 from .runner import run_node
 
@@ -142,6 +144,10 @@ class ShaperNode(Node):
         self._pending = None  # (config, planner) validated, waiting for rclpy to store it
         self._last_rejection = ''
         self._closing = False  # a signal came: no more goals
+        #: Set by a signal (:mod:`.runner`): a design in progress gives up.
+        self.interrupt = threading.Event()
+        # Run-time designs go to a process of their own: none can stall the stream.
+        self._worker = DesignWorker(self.interrupt)
         period = 1.0 / self._config.sample_rate
         self.stream = Stream(self._config.initial_position, clock, period)
         self._last_setpoint = Setpoint(0.0, self._config.initial_position, 0.0, 0.0)
@@ -243,7 +249,7 @@ class ShaperNode(Node):
             if not (cfg.within_limits(low) and cfg.within_limits(high)):
                 raise ConfigError('position_limits', f'the motion in progress spans '
                                   f'[{low:g}, {high:g}] m, outside {list(cfg.position_limits)}')
-        return cfg, make_planner(cfg)
+        return cfg, self._worker.design(cfg)
 
     def _on_set_parameters(self, changes):
         checked = validate_changes(self, SHAPER_PARAMS, changes, self._design,
@@ -297,7 +303,8 @@ class ShaperNode(Node):
         return not self.stream.moving
 
     def destroy_node(self) -> None:
-        """Destroy the node and its stream node."""
+        """Destroy the node and its stream node, and end the design process."""
+        self._worker.close()
         self.stream_node.destroy_node()
         super().destroy_node()
 
