@@ -154,7 +154,7 @@ def test_linearize_is_the_jacobian_of_the_nonlinear_model():
     np.testing.assert_allclose(jac(lambda d: accelerations(p, zero, d, 0.0)),
                                -np.linalg.solve(m0, c0), rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(accelerations(p, zero, zero, 1.0), np.linalg.solve(m0, b0),
-                               rtol=1e-12)
+                               rtol=1e-12, atol=1e-14)
 
 
 # --- equations of motion, checked against Euler-Lagrange numerically -------------------

@@ -29,8 +29,19 @@ c_i [N m s/rad]. The generalised forces follow from the Rayleigh dissipation fun
 D = 1/2 sum_i c_i (theta_i' - theta_{i-1}')^2 as Q = -dD/dtheta' = -C theta', with C
 symmetric, tridiagonal and positive semidefinite.
 
+The trolley's position u and velocity u' appear nowhere in these equations, only u''
+does: L depends on u' through ``1/2 m_total u'^2 + u' sum_i mu_i l_i cos(theta_i)
+theta_i'``, and the term ``-u' mu_i l_i sin(theta_i) theta_i'`` that it adds to
+d/dt dL/dtheta_i' is cancelled by the same term in dL/dtheta_i (the rail is uniform and
+a uniformly moving frame is inertial). So a drive may put the trolley's position and
+velocity back on the setpoint (:class:`~shaped_cmd_ros.plant.drive.IdealDrive` does)
+without changing the swing at all; test_pendulum.py checks it with a Lagrangian that
+contains u'.
+
 The state is one flat array ``[u, u', theta_1..theta_N, theta_1'..theta_N']`` in
 [m, m/s, rad, rad/s]; :func:`make_state` and :func:`split_state` build and unpack it.
+The equations are evaluated and integrated by the compiled kernels of
+:mod:`shaped_cmd_ros.plant.kernels`, which the servo drive shares.
 """
 
 from __future__ import annotations
@@ -43,6 +54,7 @@ import numpy as np
 import scipy.linalg
 
 from ..modes import Modes
+from . import kernels
 
 # RK4 substeps per sample. At 1 kHz one is plenty: on the quintuple rig the RK4 error is
 # 5e-10 rad over 3 s, far below the 1.6e-6 rad from interpolating a 1 kHz sampled input
@@ -56,7 +68,7 @@ class _Coefficients(NamedTuple):
     inertia: np.ndarray  # (N, N) mu_max(i,j) l_i l_j [kg m^2]
     gravity_torque: np.ndarray  # (N,) g mu_i l_i [N m]
     input_gain: np.ndarray  # (N,) mu_i l_i [kg m]
-    damping: np.ndarray | None  # (N, N) C [N m s/rad]; None when undamped, to skip a product
+    damping: np.ndarray  # (N, N) C [N m s/rad]
 
 
 @dataclass(frozen=True)
@@ -132,16 +144,13 @@ class Pendulum:
         mu = np.cumsum(m[::-1])[::-1]
         index = np.arange(self.n)
         inertia = mu[np.maximum.outer(index, index)] * np.outer(lengths, lengths)
-        damping = None
-        if np.any(c > 0.0):
-            # D = 1/2 sum c_i (w_i - w_{i-1})^2: joint i couples cables i-1 and i.
-            below = np.append(c[1:], 0.0)
-            damping = np.diag(c + below) - np.diag(c[1:], 1) - np.diag(c[1:], -1)
+        # D = 1/2 sum c_i (w_i - w_{i-1})^2: joint i couples cables i-1 and i.
+        below = np.append(c[1:], 0.0)
+        damping = np.diag(c + below) - np.diag(c[1:], 1) - np.diag(c[1:], -1)
         coefficients = _Coefficients(inertia, self.gravity * mu * lengths,
-                                    mu * lengths, damping)
+                                     mu * lengths, damping)
         for array in coefficients:
-            if array is not None:
-                array.setflags(write=False)
+            array.setflags(write=False)
         return coefficients
 
 
@@ -264,8 +273,9 @@ def mass_matrix(p: Pendulum, theta) -> np.ndarray:
         [kg m^2].
 
     """
-    theta = np.asarray(theta, dtype=float)
-    return p._coefficients.inertia * np.cos(np.subtract.outer(theta, theta))
+    theta = np.ascontiguousarray(theta, dtype=float)
+    mass, _, _ = kernels.assemble(*p._coefficients, theta, np.zeros_like(theta))
+    return mass
 
 
 def accelerations(p: Pendulum, theta, omega, u_ddot) -> np.ndarray:
@@ -288,20 +298,9 @@ def accelerations(p: Pendulum, theta, omega, u_ddot) -> np.ndarray:
         (N,) theta'' [rad/s^2].
 
     """
-    return _accelerations(p._coefficients, np.asarray(theta, dtype=float),
-                          np.asarray(omega, dtype=float), float(u_ddot))
-
-
-def _accelerations(c: _Coefficients, theta, omega, u_ddot):
-    # The hot path of the integrator (4 calls per RK4 step): a few small numpy calls and
-    # one solve. difference[i, j] = theta_j - theta_i, so sin() carries the minus sign of
-    # the velocity term.
-    difference = theta - theta[:, None]
-    rhs = ((c.inertia * np.sin(difference)) @ (omega * omega)
-           - c.gravity_torque * np.sin(theta) - c.input_gain * (u_ddot * np.cos(theta)))
-    if c.damping is not None:
-        rhs -= c.damping @ omega
-    return np.linalg.solve(c.inertia * np.cos(difference), rhs)
+    return kernels.prescribed_accelerations(
+        *p._coefficients, np.ascontiguousarray(theta, dtype=float),
+        np.ascontiguousarray(omega, dtype=float), float(u_ddot))
 
 
 def energy(p: Pendulum, theta, omega, u_dot=0.0):
@@ -367,8 +366,7 @@ def linearize(p: Pendulum):
 
     """
     c = p._coefficients
-    damping = np.zeros((p.n, p.n)) if c.damping is None else c.damping.copy()
-    return c.inertia.copy(), np.diag(c.gravity_torque), damping, -c.input_gain
+    return c.inertia.copy(), np.diag(c.gravity_torque), c.damping.copy(), -c.input_gain
 
 
 def linear_modes(p: Pendulum) -> LinearModes:
@@ -405,9 +403,9 @@ def step_rk4(p: Pendulum, state, u_ddot0, u_ddot1, dt, substeps=DEFAULT_SUBSTEPS
     """Advance the state by one sample with the classical fourth-order Runge-Kutta method.
 
     The input is linearly interpolated from ``u_ddot0`` to ``u_ddot1`` over the step
-    (pass equal values for a held input). The trolley is integrated in closed form, which
-    is exact for that input; RK4 would be exact for it too, its position being a cubic in
-    time. The angles take ``substeps`` RK4 steps of ``dt / substeps``.
+    (pass equal values for a held input). The whole state takes ``substeps`` RK4 steps of
+    ``dt / substeps``; for the trolley this is exact (to rounding), its position being a
+    cubic in time under that input.
 
     Parameters
     ----------
@@ -435,35 +433,38 @@ def step_rk4(p: Pendulum, state, u_ddot0, u_ddot1, dt, substeps=DEFAULT_SUBSTEPS
         raise ValueError(f'dt: must be finite and > 0 s, got {dt}')
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f'substeps: must be an integer >= 1, got {substeps}')
-    return _advance(p._coefficients, state, float(u_ddot0), float(u_ddot1), float(dt),
-                    int(substeps))
+    return advance(p, kernels.IDEAL, state, (0.0, 0.0, float(u_ddot0)),
+                   (float(u_ddot1) - float(u_ddot0)) / dt, dt, int(substeps))
 
 
-def _advance(c: _Coefficients, state, a0, a1, dt, substeps):
-    n = c.input_gain.size
-    theta = state[2:2 + n]
-    omega = state[2 + n:]
-    h = dt / substeps
-    slope = (a1 - a0) / dt
-    for k in range(substeps):
-        a_start = a0 + slope * (k * h)
-        a_mid = a0 + slope * ((k + 0.5) * h)
-        a_end = a0 + slope * ((k + 1) * h)
-        k1w = _accelerations(c, theta, omega, a_start)
-        k2t = omega + 0.5 * h * k1w
-        k2w = _accelerations(c, theta + 0.5 * h * omega, k2t, a_mid)
-        k3t = omega + 0.5 * h * k2w
-        k3w = _accelerations(c, theta + 0.5 * h * k2t, k3t, a_mid)
-        k4t = omega + h * k3w
-        k4w = _accelerations(c, theta + h * k3t, k4t, a_end)
-        theta = theta + (h / 6.0) * (omega + 2.0 * (k2t + k3t) + k4t)
-        omega = omega + (h / 6.0) * (k1w + 2.0 * (k2w + k3w) + k4w)
-    out = np.empty_like(state)
-    out[0] = state[0] + state[1] * dt + dt * dt * (2.0 * a0 + a1) / 6.0
-    out[1] = state[1] + 0.5 * dt * (a0 + a1)
-    out[2:2 + n] = theta
-    out[2 + n:] = omega
-    return out
+def advance(p: Pendulum, drive, state, reference, jerk, dt, substeps):
+    """Return the state after one step of length dt under a drive (no argument checks).
+
+    Parameters
+    ----------
+    p : Pendulum
+        The pendulum.
+    drive : numpy.ndarray
+        (6,) drive array of :mod:`~shaped_cmd_ros.plant.kernels`.
+    state : numpy.ndarray
+        (2 + 2N,) float state at the start of the step.
+    reference : tuple of float
+        (p0, v0, a0) reference at the start of the step [m, m/s, m/s^2].
+    jerk : float
+        Constant rate of change of the reference acceleration over the step [m/s^3].
+    dt : float
+        Step length [s], > 0.
+    substeps : int
+        RK4 steps, >= 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2 + 2N,) new state.
+
+    """
+    return kernels.rk4(*p._coefficients, drive, state, reference[0], reference[1],
+                       reference[2], jerk, dt, substeps)
 
 
 def simulate(p: Pendulum, t, u_ddot, state0=None, substeps=DEFAULT_SUBSTEPS) -> np.ndarray:
@@ -501,14 +502,41 @@ def simulate(p: Pendulum, t, u_ddot, state0=None, substeps=DEFAULT_SUBSTEPS) -> 
         raise ValueError(f'u_ddot: expected shape {t.shape} like t, got {u_ddot.shape}')
     if not np.all(np.isfinite(u_ddot)):
         raise ValueError('u_ddot: must be finite')
+    reference = np.zeros((t.size, 3))
+    reference[:, 2] = u_ddot
+    return run(p, kernels.IDEAL, t, reference, state0, substeps)
+
+
+def run(p: Pendulum, drive, t, reference, state0, substeps) -> np.ndarray:
+    """Integrate over the sample times t under a drive and a sampled reference.
+
+    Parameters
+    ----------
+    p : Pendulum
+        The pendulum.
+    drive : numpy.ndarray
+        (6,) drive array of :mod:`~shaped_cmd_ros.plant.kernels`.
+    t : numpy.ndarray
+        (K,) checked sample times [s].
+    reference : numpy.ndarray
+        (K, 3) checked reference position, velocity, acceleration at t [m, m/s, m/s^2].
+    state0 : array_like or None
+        State at t[0]; None for the pendulum hanging at rest, the trolley at rest at 0.
+    substeps : int
+        RK4 steps per interval, >= 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (K, 2 + 2N) states.
+
+    """
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f'substeps: must be an integer >= 1, got {substeps}')
     states = np.empty((t.size, 2 + 2 * p.n))
     states[0] = make_state(p) if state0 is None else _checked_state(p, state0)
-    c = p._coefficients
-    dts = np.diff(t)
-    for k in range(t.size - 1):
-        states[k + 1] = _advance(c, states[k], u_ddot[k], u_ddot[k + 1], dts[k], int(substeps))
+    kernels.simulate(*p._coefficients, drive, states, np.ascontiguousarray(reference),
+                     np.diff(t), int(substeps))
     return states
 
 
@@ -526,7 +554,7 @@ def _vector(values, name) -> np.ndarray:
 
 
 def _checked_state(p: Pendulum, state) -> np.ndarray:
-    state = np.asarray(state, dtype=float)
+    state = np.ascontiguousarray(state, dtype=float)
     if state.shape != (2 + 2 * p.n,):
         raise ValueError(f'state: expected shape ({2 + 2 * p.n},), got {state.shape}')
     return state
