@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from lagrange import residual
 from scipy.integrate import solve_ivp
 
 from shaped_cmd_ros.modes import Modes
@@ -159,30 +160,6 @@ def test_linearize_is_the_jacobian_of_the_nonlinear_model():
 
 # --- equations of motion, checked against Euler-Lagrange numerically -------------------
 
-def lagrangian(p, theta, omega, u_dot):
-    """Return L = T - V from the mass positions alone (independent of the model code).
-
-    Complex-analytic in its arguments, for complex-step derivatives; vectorised over the
-    leading axis.
-    """
-    m, lengths = np.array(p.masses), np.array(p.lengths)
-    x_dot = u_dot + np.cumsum(lengths * np.cos(theta) * omega, axis=-1)
-    y_dot = np.cumsum(lengths * np.sin(theta) * omega, axis=-1)
-    y = -np.cumsum(lengths * np.cos(theta), axis=-1)
-    return np.sum(0.5 * m * (x_dot ** 2 + y_dot ** 2) - m * p.gravity * y, axis=-1)
-
-
-def rayleigh(p, omega):
-    """Return D = 1/2 sum c_i (omega_i - omega_{i-1})^2 with omega_0 = 0."""
-    relative = np.diff(omega, axis=-1, prepend=0.0)
-    return 0.5 * np.sum(np.array(p.joint_damping) * relative ** 2, axis=-1)
-
-
-def complex_step_gradient(f, x, h=1e-30):
-    """Return the gradient of a real-analytic f at x, exact to rounding."""
-    return np.imag(f(x + 1j * h * np.eye(x.size))) / h
-
-
 @st.composite
 def pendulum_states(draw):
     n = draw(st.integers(1, 5))
@@ -199,28 +176,13 @@ def pendulum_states(draw):
 @settings(max_examples=100, deadline=None)
 @given(pendulum_states())
 def test_accelerations_satisfy_euler_lagrange(case):
-    # d/dt dL/dtheta' - dL/dtheta = -dD/dtheta', with the total time derivative taken along
-    # the curve s -> (theta + omega s + theta'' s^2 / 2, omega + theta'' s, u' + u'' s),
-    # whose derivatives at s = 0 are those of the motion: a 4th-order central difference
-    # in s of the complex-step momentum.
+    # The angle rows of the residual vanish (to 1e-8 of the largest term) for any trolley
+    # velocity u': the angles see u'' only, so a drive may reset u and u' freely.
     p, theta, omega, u_dot, u_ddot = case
     theta_ddot = accelerations(p, theta, omega, u_ddot)
-
-    def momentum(s):
-        th = theta + omega * s + 0.5 * theta_ddot * s * s
-        return complex_step_gradient(lambda w: lagrangian(p, th, w, u_dot + u_ddot * s),
-                                     omega + theta_ddot * s)
-
-    # Step on the time scale of the motion, whose k-th derivative grows like rate^k.
-    h = 1e-3 / max(1.0, np.abs(omega).max(), np.sqrt(np.abs(theta_ddot).max()))
-    dp_dt = (8 * (momentum(h) - momentum(-h)) - (momentum(2 * h) - momentum(-2 * h))) / (12 * h)
-    dl_dtheta = complex_step_gradient(lambda th: lagrangian(p, th, omega, u_dot), theta)
-    force = -complex_step_gradient(lambda w: rayleigh(p, w), omega)
-    residual = dp_dt - dl_dtheta - force
-    # Relative to the largest term, or to the weight torque when all terms nearly cancel.
-    torque = p.gravity * sum(p.masses) * sum(p.lengths)
-    scale = max(np.max(np.abs(dp_dt) + np.abs(dl_dtheta) + np.abs(force)), torque)
-    assert np.abs(residual).max() <= 1e-8 * scale
+    torques, scale = residual(p, 0.0, theta, np.concatenate(([u_dot], omega)),
+                              np.concatenate(([u_ddot], theta_ddot)))
+    assert np.abs(torques[1:]).max() <= 1e-8 * scale
 
 
 @settings(max_examples=40, deadline=None)
