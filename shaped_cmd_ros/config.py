@@ -45,6 +45,7 @@ class Param:
 
 
 METHODS = ('pic', 'wic', 'torb', 'zv', 'zvd', 'ei', 'ruckig')
+DRIVES = ('ideal', 'servo')
 
 SHAPER_PARAMS = (
     Param('sample_rate', 'double', 500.0, 'setpoints published per second [Hz]', 1.0, 1e5,
@@ -83,6 +84,18 @@ PLANT_PARAMS = (
     Param('rate', 'double', 1000.0, 'integration and publishing rate [Hz]', 1.0, 1e5,
           read_only=True),
     Param('initial_position', 'double', 0.0, 'trolley position at start-up [m]',
+          read_only=True),
+    Param('drive', 'string', 'ideal', 'trolley drive: ' + ', '.join(DRIVES), read_only=True),
+    Param('trolley_mass', 'double', 0.0, 'trolley mass [kg], required with drive servo',
+          0.0, math.inf, read_only=True),
+    Param('drive_bandwidth', 'double', 0.0,
+          'servo loop bandwidth on the total mass [rad/s], required with drive servo',
+          0.0, math.inf, read_only=True),
+    Param('drive_damping', 'double', 0.7, 'servo loop damping ratio [-], > 0', 0.0, math.inf,
+          read_only=True),
+    Param('drive_feedforward', 'bool', True, 'servo: feed the setpoint acceleration forward',
+          read_only=True),
+    Param('max_force', 'double', 0.0, 'servo drive force limit [N], 0: none', 0.0, math.inf,
           read_only=True),
 )
 
@@ -230,6 +243,12 @@ class PlantConfig:
     joint_damping: tuple = (0.0,)
     rate: float = 1000.0
     initial_position: float = 0.0
+    drive: str = 'ideal'
+    trolley_mass: float = 0.0
+    drive_bandwidth: float = 0.0
+    drive_damping: float = 0.7
+    drive_feedforward: bool = True
+    max_force: float = 0.0
 
     @classmethod
     def from_values(cls, values: dict) -> PlantConfig:
@@ -249,6 +268,14 @@ class PlantConfig:
             raise ConfigError('joint_damping', f'expected 1 or {len(cfg.masses)} values')
         if any(c < 0.0 for c in cfg.joint_damping):
             raise ConfigError('joint_damping', 'must be >= 0')
+        if cfg.drive not in DRIVES:
+            raise ConfigError('drive', f"expected one of {', '.join(DRIVES)}, got {cfg.drive!r}")
+        if cfg.drive == 'servo':
+            for name in ('trolley_mass', 'drive_bandwidth'):
+                if getattr(cfg, name) <= 0.0:
+                    raise ConfigError(name, 'must be > 0 with drive servo')
+        if cfg.drive_damping <= 0.0:
+            raise ConfigError('drive_damping', 'must be > 0')
         return cfg
 
 

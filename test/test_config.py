@@ -26,8 +26,12 @@ def test_defaults_follow_the_interface():
     assert (cfg.frequency_tolerance, cfg.residual_tolerance) == (0.0, 0.05)
     assert (cfg.initial_position, cfg.position_limits) == (0.0, ())
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
-    assert {p.name for p in PLANT_PARAMS} == {'masses', 'lengths', 'gravity', 'joint_damping',
-                                              'rate', 'initial_position'}
+    assert {p.name for p in PLANT_PARAMS} == {
+        'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'initial_position', 'drive',
+        'trolley_mass', 'drive_bandwidth', 'drive_damping', 'drive_feedforward', 'max_force'}
+    plant = PlantConfig.from_values({'masses': [1.0], 'lengths': [1.0]})
+    assert (plant.drive, plant.trolley_mass, plant.drive_bandwidth) == ('ideal', 0.0, 0.0)
+    assert (plant.drive_damping, plant.drive_feedforward, plant.max_force) == (0.7, True, 0.0)
 
 
 def test_integers_are_accepted_for_doubles():
@@ -72,7 +76,12 @@ def test_bad_shaper_values_name_the_parameter(change, name, words):
     ({'masses': []}, 'masses'), ({'lengths': [1.0]}, 'lengths'),
     ({'masses': [1.0, -1.0]}, 'masses'), ({'joint_damping': [0.1, 0.1, 0.1]}, 'joint_damping'),
     ({'joint_damping': [-0.1]}, 'joint_damping'), ({'rate': 0.0}, 'rate'),
-    ({'gravity': 0.0}, 'gravity'),
+    ({'gravity': 0.0}, 'gravity'), ({'drive': 'magic'}, 'drive'),
+    ({'drive': 'servo', 'drive_bandwidth': 2.0}, 'trolley_mass'),
+    ({'drive': 'servo', 'trolley_mass': 2.0}, 'drive_bandwidth'),
+    ({'drive': 'servo', 'trolley_mass': 2.0, 'drive_bandwidth': 2.0, 'drive_damping': 0.0},
+     'drive_damping'),
+    ({'max_force': -1.0}, 'max_force'), ({'drive_feedforward': 1}, 'drive_feedforward'),
 ])
 def test_bad_plant_values(change, name):
     with pytest.raises(ConfigError) as info:

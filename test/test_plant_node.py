@@ -41,7 +41,7 @@ class Driver(Node):
         super().__init__('plant_driver', context=context)
         self.states = []
         self.logs = []
-        self.acceleration = None  # published every 5 ms while not None [m/s^2]
+        self.setpoint = None  # (p, v, a) published every 5 ms while not None
         self._pub = self.create_publisher(JointTrajectoryPoint, 'setpoint', DEEP)
         self.create_subscription(JointState, 'joint_states', self.states.append, DEEP)
         self.create_subscription(Log, '/rosout', self._on_log, DEEP)
@@ -52,13 +52,16 @@ class Driver(Node):
             self.logs.append(msg)
 
     def _tick(self):
-        if self.acceleration is not None:
-            self.publish(self.acceleration)
+        if self.setpoint is not None:
+            self.publish(*self.setpoint)
 
-    def publish(self, acceleration, empty=False):
-        """Publish one setpoint (without accelerations if empty)."""
-        self._pub.publish(JointTrajectoryPoint(
-            positions=[0.0], velocities=[0.0], accelerations=[] if empty else [acceleration]))
+    def publish(self, position, velocity, acceleration, empty=None):
+        """Publish one setpoint [m, m/s, m/s^2] (without the field named by empty)."""
+        fields = {'positions': [position], 'velocities': [velocity],
+                  'accelerations': [acceleration]}
+        if empty:
+            fields[empty] = []
+        self._pub.publish(JointTrajectoryPoint(**fields))
 
     def warnings(self, text):
         """Return the plant's warnings that contain text."""
@@ -71,15 +74,15 @@ class Driver(Node):
 
 @pytest.fixture
 def make_rig(ros_context):
-    """Return ``make(clock) -> (plant, driver, spin)``, spun in one executor.
+    """Return ``make(clock, **parameters) -> (plant, driver, spin)``, spun in one executor.
 
     ``spin(seconds)`` spins that long, ``spin(until=condition)`` until it holds (failing
     after 20 s).
     """
     executors, nodes = [], []
 
-    def make(clock=time.monotonic):
-        overrides = [Parameter(k, value=v) for k, v in PLANT_VALUES.items()]
+    def make(clock=time.monotonic, **values):
+        overrides = [Parameter(k, value=v) for k, v in dict(PLANT_VALUES, **values).items()]
         plant = PlantNode(clock=clock, context=ros_context, parameter_overrides=overrides)
         driver = Driver(ros_context)
         executor = EventsExecutor(context=ros_context)
@@ -140,43 +143,6 @@ def test_joint_states_names_sizes_and_stamps(rig):
     assert np.all(q == 0.0) and np.all(v == 0.0)
 
 
-def test_trolley_follows_the_commanded_acceleration(rig):
-    """The trolley reproduces the setpoint accelerations exactly; the angles match simulate.
-
-    Message timing decides at which step each new setpoint takes effect, so the reference
-    is built from the record: the trolley velocity gives the acceleration of every step
-    (the input is held over a step), and the offline run switches at those step
-    boundaries. It uses a 10 times finer grid, so it also checks the RK4 step of the node.
-    """
-    plant, driver, spin = rig
-    driver.states.clear()
-    schedule = [(0.8, 0.15), (-0.5, 0.25), (0.3, 0.1), (0.0, 0.2)]
-    for acceleration, seconds in schedule:
-        driver.acceleration = acceleration
-        spin(seconds)
-    driver.acceleration = None
-    t, q, v = arrays(driver.states)
-    applied = np.diff(v[:, 0]) / DT
-    levels = np.array([0.0] + [a for a, _ in schedule])
-    nearest = levels[np.argmin(np.abs(applied[:, None] - levels), axis=1)]
-    np.testing.assert_allclose(applied, nearest, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(np.diff(q[:, 0]), v[:-1, 0] * DT + 0.5 * applied * DT ** 2,
-                               rtol=0, atol=1e-12)
-    assert set(np.unique(nearest)) == set(levels)  # every level was applied
-    cfg = PlantConfig.from_values(PLANT_VALUES)
-    p = Pendulum(cfg.masses, cfg.lengths, cfg.gravity, cfg.joint_damping)
-    fine = np.linspace(0.0, DT, 11)
-    reference = [make_state(p, u=q[0, 0], u_dot=v[0, 0], theta=q[0, 1:], omega=v[0, 1:])]
-    for a in applied:
-        reference.append(simulate(p, fine, np.full(fine.size, a), state0=reference[-1])[-1])
-    u, u_dot, theta, _ = split_state(p, np.array(reference))
-    assert np.max(np.abs(q[:, 1:])) > 0.02  # the pendulum did swing [rad]
-    # RK4 at 1 ms against 0.1 ms: the difference is the node's step error, ~1e-9 rad.
-    np.testing.assert_allclose(theta, q[:, 1:], rtol=0, atol=1e-7)
-    np.testing.assert_allclose(u, q[:, 0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(u_dot, v[:, 0], rtol=0, atol=1e-9)
-
-
 class FrozenClock:
     """A monotonic clock [s] that moves only when the test says so."""
 
@@ -188,35 +154,141 @@ class FrozenClock:
         return self.now
 
 
+class Schedule:
+    """A reference of piecewise-constant acceleration from rest at 0, exact at every step.
+
+    ``levels`` lists (acceleration [m/s^2], steps); then the acceleration is 0.
+    """
+
+    def __init__(self, levels):
+        self.levels = [a for a, steps in levels for _ in range(steps)]
+        self._states = [(0.0, 0.0)]  # (p, v) at the start of every step so far
+
+    def acceleration(self, step):
+        """Return the acceleration over step ``step`` [m/s^2]."""
+        return self.levels[step] if step < len(self.levels) else 0.0
+
+    def at(self, step):
+        """Return (p, v, a) at the start of step ``step``, summed step by step."""
+        while len(self._states) <= step:
+            p, v = self._states[-1]
+            a = self.acceleration(len(self._states) - 1)
+            self._states.append((p + v * DT + 0.5 * a * DT * DT, v + a * DT))
+        return (*self._states[step], self.acceleration(step))
+
+
+def run_schedule(plant, driver, spin, clock, schedule, steps, every=5, stalls=()):
+    """Step the frozen clock through a schedule, a setpoint every ``every`` steps.
+
+    ``stalls`` maps a step number to a stall [s]: the clock jumps that far at once, no
+    setpoint arrives meanwhile, and the schedule goes on from the time reached.
+    """
+    k = 0
+    while k < steps:
+        if k in stalls:
+            jump = round(stalls[k] / DT)
+            target = plant.steps + plant.dropped_steps + jump
+            clock.now += stalls[k]
+            k += jump
+            spin(until=lambda n=target: plant.steps + plant.dropped_steps >= n)
+            continue
+        if k % every == 0:
+            driver.publish(*schedule.at(k))
+            spin(until=lambda n=plant.setpoints: plant.setpoints > n)
+        clock.now += DT
+        spin(until=lambda n=plant.steps: plant.steps > n)
+        k += 1
+    spin(until=lambda: len(driver.states) >= plant.steps)
+
+
+def test_trolley_follows_the_setpoints_and_the_angles_match_simulate(make_rig):
+    """The trolley is on the setpoints exactly; the angles match the offline model.
+
+    On a clock that moves step by step, each setpoint arrives at the start of a step, so
+    the acceleration of every step is known. The offline run uses a 10 times finer grid,
+    so it also checks the RK4 step of the node.
+    """
+    clock = FrozenClock()
+    plant, driver, spin = make_rig(clock)
+    del driver.states[:-1]  # from the last state at rest
+    schedule = Schedule([(0.8, 150), (-0.5, 250), (0.3, 100)])
+    run_schedule(plant, driver, spin, clock, schedule, 700)
+    t, q, v = arrays(driver.states)
+    steps = np.round((t - t[0]) / DT).astype(int)
+    expected = np.array([schedule.at(k)[:2] for k in steps])
+    np.testing.assert_allclose(q[:, 0], expected[:, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(v[:, 0], expected[:, 1], rtol=0, atol=1e-9)
+    cfg = PlantConfig.from_values(PLANT_VALUES)
+    p = Pendulum(cfg.masses, cfg.lengths, cfg.gravity, cfg.joint_damping)
+    fine = np.linspace(0.0, DT, 11)
+    reference = [make_state(p, u=q[0, 0], u_dot=v[0, 0], theta=q[0, 1:], omega=v[0, 1:])]
+    for k in range(steps[-1]):
+        a = schedule.acceleration(k)
+        reference.append(simulate(p, fine, np.full(fine.size, a), state0=reference[-1])[-1])
+    _, _, theta, _ = split_state(p, np.array(reference)[steps])
+    assert np.max(np.abs(q[:, 1:])) > 0.02  # the pendulum did swing [rad]
+    # RK4 at 1 ms against 0.1 ms: the difference is the node's step error, ~1e-9 rad.
+    np.testing.assert_allclose(theta, q[:, 1:], rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize('drive', ['ideal', 'servo'])
+def test_stalls_and_lost_setpoints_leave_no_drift(make_rig, drive):
+    """Stalls of 50 to 200 ms without setpoints: every move still ends on its goal, at rest."""
+    clock = FrozenClock()
+    # The servo holds the trolley only as still as the swing's reaction lets it, so its
+    # pendulum is a single one with a well damped swing (damping ratio 0.6), which dies
+    # out within the test; the ideal drive runs the quintuple rig.
+    servo = {'drive': 'servo', 'trolley_mass': 0.5, 'drive_bandwidth': 30.0,
+             'masses': [1.0], 'lengths': [0.25], 'joint_damping': [0.5]}
+    plant, driver, spin = make_rig(clock, **(servo if drive == 'servo' else {}))
+    schedule = Schedule([(0.6, 300), (0.0, 200), (-0.6, 300)])  # 9 cm in 0.8 s
+    goal = schedule.at(800)[0]
+    stalls = {100: 0.05, 350: 0.2, 640: 0.12}
+    run_schedule(plant, driver, spin, clock, schedule, 1000, every=2, stalls=stalls)
+    assert plant.dropped_steps == 150 + 70  # the long stalls paused the simulation
+    # At rest on the goal: setpoints every 50 ms, the servo waits for the swing to die out.
+    for _ in range(5 if drive == 'ideal' else 60):
+        driver.publish(goal, 0.0, 0.0)
+        spin(until=lambda n=plant.setpoints: plant.setpoints > n)
+        clock.now += 50 * DT
+        spin(until=lambda n=plant.steps: plant.steps >= n + 50)
+    spin(until=lambda: len(driver.states) >= plant.steps)
+    _, q, v = arrays(driver.states)
+    assert np.abs(q[:, 1:]).max() > 0.01  # a real move
+    assert abs(q[-1, 0] - goal) < 1e-4 and abs(v[-1, 0]) < 1e-4
+    if drive == 'ideal':
+        assert q[-1, 0] == pytest.approx(goal, abs=1e-12) and v[-1, 0] == 0.0
+
+
 def test_input_drops_to_zero_after_the_timeout_and_resumes(make_rig):
     """On a clock that moves only step by step, so that a busy machine changes nothing."""
     clock = FrozenClock()
     plant, driver, spin = make_rig(clock)
 
-    def advance(steps, acceleration=None):
+    def advance(steps, schedule=None):
         # One step at a time; a setpoint every 5 steps, delivered while the clock stands.
         for k in range(steps):
-            if acceleration is not None and k % 5 == 0:
-                driver.publish(acceleration)
-                spin(0.002)
+            if schedule is not None and k % 5 == 0:
+                driver.publish(*schedule.at(k))
+                spin(until=lambda n=plant.setpoints: plant.setpoints > n)
             clock.now += DT
             spin(until=lambda n=plant.steps: plant.steps > n)
 
     del driver.states[:-1]  # from the last state at rest
-    advance(50, 0.5)  # the last setpoint 45 steps in
+    advance(50, Schedule([(0.5, 50)]))  # the last setpoint 45 steps in
     advance(150)
     _, _, v = arrays(driver.states)
     applied = np.diff(v[:, 0]) / DT
     held = np.flatnonzero(applied)
     # Held from the first setpoint until a timeout after the last one, then exactly zero:
-    # the trolley coasts at the velocity it reached.
+    # the reference and the trolley coast at the velocity reached then.
     assert np.all(applied[held] == pytest.approx(0.5, abs=1e-9))
     assert np.all(np.diff(held) == 1)
     assert abs(held.size - (45 + SETPOINT_TIMEOUT * RATE)) <= 1
     assert v[-1, 0] == pytest.approx(0.5 * held.size * DT, rel=1e-9)
     spin(until=lambda: driver.warnings('no setpoint'))
     assert not plant.receiving and not driver.infos('setpoints resumed')
-    advance(20, -0.5)
+    advance(20, Schedule([(-0.5, 20)]))
     spin(until=lambda: driver.infos('setpoints resumed'))
     advance(150)
     spin(until=lambda: len(driver.warnings('no setpoint')) == 2)
@@ -228,27 +300,29 @@ def test_input_drops_to_zero_after_the_timeout_and_resumes(make_rig):
 def test_invalid_setpoints_are_ignored_with_a_rate_limited_warning(rig):
     plant, driver, spin = rig
     driver.states.clear()
-    driver.acceleration = 0.3
+    driver.setpoint = (0.25, 0.0, 0.0)  # at rest at 0.25 m
     start = time.monotonic()
     bad = 0
     while time.monotonic() - start < 0.5:
         for value in (math.nan, math.inf, -math.inf):
-            driver.publish(value)
-        driver.publish(0.0, empty=True)
-        bad += 4
+            driver.publish(value, 0.0, 0.0)
+            driver.publish(0.5, value, 0.0)
+            driver.publish(0.5, 0.0, value)
+        for name in ('positions', 'velocities', 'accelerations'):
+            driver.publish(0.5, 0.0, 0.0, empty=name)
+        bad += 12
         spin(0.01)
-    driver.acceleration = None
+    driver.setpoint = None
     spin(0.05)
     _, q, v = arrays(driver.states)
     assert np.all(np.isfinite(q)) and np.all(np.isfinite(v))
-    applied = np.diff(v[:, 0]) / DT
-    # The valid setpoints drove the trolley (zero before the first one, or while a stall
-    # of a busy machine made the input time out); the invalid ones never did.
-    assert np.any(applied != 0.0)
-    assert np.all((applied == 0.0) | (np.abs(applied - 0.3) < 1e-9))
+    # The valid setpoints put the trolley on 0.25 m (from 0 before the first one); the
+    # invalid ones never moved it.
+    assert np.any(q[:, 0] == 0.25)
+    assert np.all((q[:, 0] == 0.0) | (q[:, 0] == 0.25)) and np.all(v[:, 0] == 0.0)
     warnings = driver.warnings('ignoring setpoint')
     assert 1 <= len(warnings) <= 2 + (time.monotonic() - start)  # one per second at most
-    assert bad > 40 * len(warnings)
+    assert bad > 100 * len(warnings)
 
 
 def test_late_callbacks_catch_up_and_long_stalls_are_capped(make_rig):

@@ -1,8 +1,9 @@
 """``plant_node``: the simulated plant, a nonlinear multiple pendulum under a trolley.
 
-The node only translates: parameters into a :class:`~shaped_cmd_ros.plant.pendulum.Pendulum`,
-``setpoint`` messages into the trolley acceleration, and the integrated state into
-``joint_states``. The numerics are :func:`~shaped_cmd_ros.plant.pendulum.step_rk4`.
+The node only translates: parameters into a :class:`~shaped_cmd_ros.plant.drive.Plant`
+(the pendulum and its trolley drive, ``drive: ideal`` or ``servo``), ``setpoint`` messages
+into its reference, and the integrated state into ``joint_states``. The numerics are
+:meth:`~shaped_cmd_ros.plant.drive.Plant.step`.
 
 Timing
     The plant advances by monotonic time (``time.monotonic``, or the clock given to the
@@ -14,12 +15,19 @@ Timing
     a stale input, and warns (at most once a second).
 
 Input
-    Zero-order hold: every step uses ``accelerations[0]`` of the latest setpoint received
-    before the step is integrated (no interpolation, so no added delay). Setpoints with a
-    NaN, an infinite or no acceleration are ignored (warning at most once a second). From
-    the first step that starts :data:`SETPOINT_TIMEOUT` after the last valid setpoint the
-    input is zero, so the trolley coasts at its current velocity: one warning, and one
-    info when setpoints resume.
+    Every step takes the latest setpoint received before the step is integrated
+    (``positions[0]``, ``velocities[0]``, ``accelerations[0]``), extrapolated at its own
+    acceleration from the time it arrived to the start of the step (no interpolation, so
+    no added delay), and holds that acceleration over the step. The ideal drive puts the
+    trolley on the extrapolated position and velocity before every step; the servo
+    drive's loop pulls it there. Either way the trolley ends every move at the goal, also
+    after stalls or lost setpoints (the swing only sees the acceleration, see
+    :mod:`~shaped_cmd_ros.plant.drive`). Setpoints with a NaN, an infinite or a missing
+    value are ignored (warning at most once a second). From the first step that starts
+    :data:`SETPOINT_TIMEOUT` after the last valid setpoint the reference's acceleration is
+    zero, so it coasts at the velocity it had then: one warning, and one info when
+    setpoints resume. Before the first setpoint the reference is at rest at
+    ``initial_position``.
 
 Published state
     ``joint_states`` after every step, so at ``rate`` on average and as a complete record
@@ -53,14 +61,16 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..config import PLANT_PARAMS, ConfigError, PlantConfig, parse_ros_args
-from ..plant.pendulum import Pendulum, make_state, step_rk4
+from ..plant.drive import Reference, plant_from_config
+from ..plant.pendulum import make_state
 from .params import declare_params, read_config
 
 NODE_NAME = 'plant'
 
-#: Longest gap between valid setpoints [s] before the input drops to zero: 50 periods of
-#: the default 500 Hz shaper, and still short against the slowest pendulum period (1.3 s
-#: on the quintuple rig), so a dead shaper leaves the trolley coasting, not accelerating.
+#: Longest gap between valid setpoints [s] before the reference's acceleration drops to
+#: zero: 50 periods of the default 500 Hz shaper, and still short against the slowest
+#: pendulum period (1.3 s on the quintuple rig), so a dead shaper leaves the trolley
+#: coasting, not accelerating.
 SETPOINT_TIMEOUT = 0.1
 #: Most simulated time [s] that one callback integrates (50 steps at 1 kHz, about 15 ms of
 #: computing on the quintuple rig). It absorbs the stalls of a busy shared machine (tens of
@@ -94,6 +104,8 @@ class PlantNode(Node):
     ----------
     steps : int
         Fixed steps integrated so far.
+    setpoints : int
+        Valid setpoints received so far.
     dropped_steps : int
         Steps not integrated because a callback was more than :data:`MAX_CATCH_UP` late.
 
@@ -104,15 +116,19 @@ class PlantNode(Node):
         self._monotonic = clock
         declare_params(self, PLANT_PARAMS)
         cfg = read_config(self, PLANT_PARAMS, PlantConfig)
-        self.pendulum = Pendulum(cfg.masses, cfg.lengths, cfg.gravity, cfg.joint_damping)
+        self.plant = plant_from_config(cfg)
+        self.pendulum = self.plant.pendulum
         self.rate = cfg.rate
         self._dt = 1.0 / cfg.rate
         self._max_steps = max(1, int(MAX_CATCH_UP * cfg.rate))
         self._state = make_state(self.pendulum, u=cfg.initial_position)
-        self._input = 0.0  # trolley acceleration held over the next steps [m/s^2]
+        # The reference: the latest setpoint and the clock time [ns] it holds for.
+        self._setpoint = Reference(cfg.initial_position, 0.0, 0.0)
+        self._setpoint_time = 0
         self._last_setpoint = None  # clock time of the last valid setpoint [ns]
         self._timed_out = False
         self._ignored = 0
+        self.setpoints = 0
         self.steps = 0
         self.dropped_steps = 0
         n = self.pendulum.n
@@ -131,7 +147,8 @@ class PlantNode(Node):
         self.create_timer(self._dt, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{n}-pendulum plant at {cfg.rate:g} Hz, trolley at {cfg.initial_position:g} m; '
-            f'input held from the latest setpoint, zero after {SETPOINT_TIMEOUT:g} s without')
+            f'{self.plant.drive.describe(self.pendulum)}; setpoints extrapolated, coasting '
+            f'after {SETPOINT_TIMEOUT:g} s without')
 
     @property
     def state(self):
@@ -147,15 +164,22 @@ class PlantNode(Node):
         return self._last_setpoint is not None and not self._timed_out
 
     def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
-        acceleration = msg.accelerations[0] if len(msg.accelerations) else None
-        if acceleration is None or not math.isfinite(acceleration):
-            self._ignored += 1
-            reason = 'no accelerations' if acceleration is None else f'acceleration {acceleration}'
-            self.get_logger().warning(f'ignoring setpoint with {reason} ({self._ignored} ignored '
-                                      'so far)', throttle_duration_sec=WARN_PERIOD)
-            return
-        self._input = float(acceleration)
-        self._last_setpoint = self._now()
+        reason = None
+        for name in ('positions', 'velocities', 'accelerations'):
+            values = getattr(msg, name)
+            if not len(values):
+                reason = f'no {name}'
+            elif not math.isfinite(values[0]):
+                reason = f'{name} {values[0]}'
+            if reason:
+                self._ignored += 1
+                self.get_logger().warning(f'ignoring setpoint with {reason} ({self._ignored} '
+                                          'ignored so far)', throttle_duration_sec=WARN_PERIOD)
+                return
+        self._setpoint = Reference(float(msg.positions[0]), float(msg.velocities[0]),
+                                   float(msg.accelerations[0]))
+        self._last_setpoint = self._setpoint_time = self._now()
+        self.setpoints += 1
         if self._timed_out:
             self._timed_out = False
             self.get_logger().info('setpoints resumed')
@@ -180,21 +204,26 @@ class PlantNode(Node):
                 f'fell {skipped * self._dt * 1e3:.0f} ms behind real time: paused the '
                 f'simulation for that long ({self.dropped_steps} steps dropped so far)',
                 throttle_duration_sec=WARN_PERIOD)
-        # The input drops at the first step that starts a timeout after the last setpoint,
-        # also in the middle of a catch-up.
+        # The acceleration drops at the first step that starts a timeout after the last
+        # setpoint, also in the middle of a catch-up.
         expiry = (None if self._last_setpoint is None or self._timed_out
                   else self._last_setpoint + round(SETPOINT_TIMEOUT * 1e9))
         # Every step is published with the time it simulates, so the stream is the whole
         # trajectory at rate even when a callback comes late and catches up.
         for _ in range(due):
-            if expiry is not None and self._origin + self._step_ns(self.steps) >= expiry:
+            start = self._origin + self._step_ns(self.steps)
+            if expiry is not None and start >= expiry:
                 expiry = None
                 self._timed_out = True
-                self._input = 0.0
+                # Coast from the moment of the timeout at the velocity reached by then.
+                timeout = round(SETPOINT_TIMEOUT * 1e9)
+                self._setpoint = self._setpoint.advanced(timeout * 1e-9)._replace(
+                    acceleration=0.0)
+                self._setpoint_time += timeout
                 self.get_logger().warning(f'no setpoint for {SETPOINT_TIMEOUT:g} s: trolley '
                                           'acceleration set to 0 until setpoints resume')
-            self._state = step_rk4(self.pendulum, self._state, self._input, self._input,
-                                   self._dt)
+            reference = self._setpoint.advanced((start - self._setpoint_time) * 1e-9)
+            self._state = self.plant.step(self._state, reference, self._dt)
             self.steps += 1
             self._publish(self._anchor + self._origin + self._step_ns(self.steps))
 

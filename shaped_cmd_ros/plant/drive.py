@@ -427,3 +427,12 @@ def format_modes(plant: Plant) -> str:
                              f'{"-":>9}')
         lines.append('')
     return '\n'.join(lines[:-1])
+
+
+def plant_from_config(cfg) -> Plant:
+    """Return the plant of a validated :class:`~shaped_cmd_ros.config.PlantConfig`."""
+    pendulum = Pendulum(cfg.masses, cfg.lengths, cfg.gravity, cfg.joint_damping)
+    if cfg.drive == 'ideal':
+        return Plant(pendulum)
+    return Plant(pendulum, Servo(cfg.trolley_mass, cfg.drive_bandwidth, cfg.drive_damping,
+                                 cfg.drive_feedforward, cfg.max_force))
