@@ -18,7 +18,7 @@ the effect of the large angles (7 deg on the lowest cable while accelerating). T
 loop adds the timing of a best-effort real-time loop in Python: each setpoint is held
 from its arrival until the next one, so the jitter of the shaper's ticks, of the delivery
 and of the plant's steps distorts the acceleration a little; the busier the machine, the
-more. The same jitter leaves the trolley up to about 1.3 cm off the goal.
+more. The trolley ends exactly on the goal: the ideal drive keeps it on the setpoints.
 """
 
 import functools
@@ -79,11 +79,20 @@ def test_pic_leaves_a_small_fraction_of_the_torb_swing(closed_loop):
 
 def test_the_trolley_ends_at_the_goal(closed_loop):
     for run in closed_loop.values():
-        # The plant integrated the samples it got, all within the limit, the peak among them.
-        assert 0.99 < run.peak_acceleration / SHAPER.max_acceleration < 1.0 + 1e-9
+        # The peak is that of the trolley's velocity record, which also holds the
+        # corrections of the ideal drive at each setpoint: where TORB's acceleration jumps
+        # by a, the setpoint before the corner is extrapolated past it for up to a
+        # setpoint period (2 ms), and the next one takes back up to 2 ms * a within a 1 ms
+        # step: up to 3 a in the record (measured 1.04 a to 1.9 a), while the pendulum
+        # only ever sees accelerations of the setpoints. On PIC's smooth command the
+        # correction is the jerk's share of the extrapolation (measured up to 0.1 %).
+        limit = 3.0 if run.method == 'torb' else 1.01
+        assert 0.99 < run.peak_acceleration / SHAPER.max_acceleration < limit
         after = run.t >= run.move_time
-        print(f'{run.method}: trolley {np.min(run.position[after]):.5f} to '
-              f'{np.max(run.position[after]):.5f} m after the move')
-        # Held setpoints integrate to the move's velocity change up to the timing jitter
-        # (measured up to 13 mm): a lost or doubled segment would be tens of centimetres.
-        assert np.all(np.abs(run.position[after] - GOAL) < 0.05), run.method
+        print(f'{run.method}: peak {run.peak_acceleration:.4f} m/s^2, trolley '
+              f'{np.min(run.position[after]):.6f} to {np.max(run.position[after]):.6f} m '
+              'after the move')
+        # On the setpoints at rest from the first one after the move (the last state of
+        # the move may still be extrapolated past its end by up to a period, 0.6 mm here).
+        assert np.all(np.abs(run.position[after] - GOAL) < 1e-3), run.method
+        assert run.position[-1] == pytest.approx(GOAL, abs=1e-12), run.method

@@ -14,6 +14,7 @@ import time
 import installed
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import Log
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -55,10 +56,14 @@ class Driver(Node):
         if self.setpoint is not None:
             self.publish(*self.setpoint)
 
-    def publish(self, position, velocity, acceleration, empty=None):
-        """Publish one setpoint [m, m/s, m/s^2] (without the field named by empty)."""
+    def publish(self, position, velocity, acceleration, empty=None, since=0):
+        """Publish one setpoint [m, m/s, m/s^2] (without the field named by empty).
+
+        ``since`` is its time_from_start [ns].
+        """
         fields = {'positions': [position], 'velocities': [velocity],
-                  'accelerations': [acceleration]}
+                  'accelerations': [acceleration],
+                  'time_from_start': Duration(sec=since // 10 ** 9, nanosec=since % 10 ** 9)}
         if empty:
             fields[empty] = []
         self._pub.publish(JointTrajectoryPoint(**fields))
@@ -258,6 +263,37 @@ def test_stalls_and_lost_setpoints_leave_no_drift(make_rig, drive):
     assert abs(q[-1, 0] - goal) < 1e-4 and abs(v[-1, 0]) < 1e-4
     if drive == 'ideal':
         assert q[-1, 0] == pytest.approx(goal, abs=1e-12) and v[-1, 0] == 0.0
+
+
+def test_setpoints_hold_at_their_own_time_whatever_the_delivery_delay(make_rig):
+    """Setpoints delivered 0 to 3 steps late put the trolley on the move exactly.
+
+    Each one's own time is the move's start plus its time_from_start, the start taken from
+    the least delayed one: so the trolley is on the move at every step, not a delay behind.
+    """
+    clock = FrozenClock()
+    plant, driver, spin = make_rig(clock)
+    schedule = Schedule([(0.5, 400)])
+    delays = np.random.default_rng(7).integers(0, 4, size=80)
+    delays[0] = 0  # the first setpoint anchors the move at its time at once
+    del driver.states[:-1]
+    pending = {}  # step of delivery -> sample step
+    for k in range(400):
+        if k % 5 == 0:
+            pending[k + delays[k // 5]] = k
+        if k in pending:
+            sample = pending.pop(k)
+            driver.publish(*schedule.at(sample), since=round(sample * DT * 1e9) + 10 ** 6)
+            spin(until=lambda n=plant.setpoints: plant.setpoints > n)
+        clock.now += DT
+        spin(until=lambda n=plant.steps: plant.steps > n)
+    spin(until=lambda: len(driver.states) >= plant.steps)
+    t, q, v = arrays(driver.states)
+    steps = np.round((t - t[0]) / DT).astype(int)
+    expected = np.array([schedule.at(k)[:2] for k in steps])
+    assert np.count_nonzero(delays) > 40
+    np.testing.assert_allclose(q[:, 0], expected[:, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(v[:, 0], expected[:, 1], rtol=0, atol=1e-9)
 
 
 def test_input_drops_to_zero_after_the_timeout_and_resumes(make_rig):

@@ -17,8 +17,13 @@ Timing
 Input
     Every step takes the latest setpoint received before the step is integrated
     (``positions[0]``, ``velocities[0]``, ``accelerations[0]``), extrapolated at its own
-    acceleration from the time it arrived to the start of the step (no interpolation, so
-    no added delay), and holds that acceleration over the step. The ideal drive puts the
+    acceleration from its own time to the start of the step (no interpolation, so no
+    added delay), and holds that acceleration over the step. A setpoint's own time is
+    the start of its move on the node's clock plus its ``time_from_start``; the start is
+    the earliest ``arrival - time_from_start`` over the move's setpoints so far, the one
+    least delayed in delivery, so the jitter of the delivery does not move the setpoints
+    against each other. A ``time_from_start`` that does not increase (0 at rest, a new
+    move) starts a new move. The ideal drive puts the
     trolley on the extrapolated position and velocity before every step; the servo
     drive's loop pulls it there. Either way the trolley ends every move at the goal, also
     after stalls or lost setpoints (the swing only sees the acceleration, see
@@ -125,6 +130,8 @@ class PlantNode(Node):
         # The reference: the latest setpoint and the clock time [ns] it holds for.
         self._setpoint = Reference(cfg.initial_position, 0.0, 0.0)
         self._setpoint_time = 0
+        self._move_start = 0  # clock time of the current move's start [ns]
+        self._time_from_start = 0  # of the latest setpoint [ns]
         self._last_setpoint = None  # clock time of the last valid setpoint [ns]
         self._timed_out = False
         self._ignored = 0
@@ -178,7 +185,15 @@ class PlantNode(Node):
                 return
         self._setpoint = Reference(float(msg.positions[0]), float(msg.velocities[0]),
                                    float(msg.accelerations[0]))
-        self._last_setpoint = self._setpoint_time = self._now()
+        self._last_setpoint = self._now()
+        since = msg.time_from_start.sec * 10 ** 9 + msg.time_from_start.nanosec
+        start = self._last_setpoint - since
+        if since <= self._time_from_start or self._time_from_start == 0:
+            self._move_start = start  # a new move, or at rest
+        else:
+            self._move_start = min(self._move_start, start)
+        self._time_from_start = since
+        self._setpoint_time = self._move_start + since
         self.setpoints += 1
         if self._timed_out:
             self._timed_out = False
