@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from lagrange import residual
 from scipy.integrate import solve_ivp
 
+from shaped_cmd_ros.config import PlantConfig, ShaperConfig, parse_ros_args
 from shaped_cmd_ros.plant import kernels
 from shaped_cmd_ros.plant.drive import (
     IdealDrive,
@@ -20,6 +21,7 @@ from shaped_cmd_ros.plant.drive import (
     Servo,
     coupled_accelerations,
     format_modes,
+    plant_from_config,
 )
 from shaped_cmd_ros.plant.pendulum import (
     Pendulum,
@@ -29,6 +31,7 @@ from shaped_cmd_ros.plant.pendulum import (
     make_state,
     split_state,
 )
+from shaped_cmd_ros.plant.report import main
 
 RIG = Pendulum(masses=(0.21, 0.11, 0.21, 0.11, 0.11), lengths=(0.15, 0.15, 0.10, 0.10, 0.10))
 # Damping strong enough that a swing dies out in a few seconds.
@@ -366,3 +369,28 @@ def test_drive_describes_itself():
     assert 'ideal' in IdealDrive().describe(RIG)
     text = CRANE_SERVO.describe(CRANE)
     assert '1500 kg' in text and 'Kp 4.95e+04 N/m' in text and '10000 N' in text
+
+
+# --- config/servo_pendulum.yaml and the modes report -----------------------------------
+
+SERVO_FILE = os.path.join(os.path.dirname(__file__), '..', 'config', 'servo_pendulum.yaml')
+
+
+def test_servo_config_file_is_the_crane():
+    args = ['--ros-args', '--params-file', SERVO_FILE]
+    plant = plant_from_config(PlantConfig.from_values(parse_ros_args(args, 'plant')[0]))
+    assert plant == Plant(CRANE, CRANE_SERVO)
+    shaper = ShaperConfig.from_values(parse_ros_args(args, 'shaper')[0])
+    assert shaper.natural_frequencies[0] == pytest.approx(np.sqrt(9.81 / 12.0), abs=5e-6)
+    assert (shaper.max_acceleration, shaper.max_velocity) == (0.3, 0.5)
+    # The rigid feedforward force of a move stays well inside the force limit.
+    assert 5500.0 * shaper.max_acceleration < 0.2 * CRANE_SERVO.max_force
+
+
+def test_report_prints_the_table_or_one_error_line(capsys):
+    assert main(['--ros-args', '--params-file', SERVO_FILE]) == 0
+    out = capsys.readouterr().out
+    assert out == format_modes(Plant(CRANE, CRANE_SERVO)) + '\n'
+    assert main(['--ros-args', '--params-file', SERVO_FILE, '-p', 'drive_bandwidth:=0']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'drive_bandwidth' in err[0]
