@@ -27,6 +27,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from trajectory_msgs.msg import JointTrajectoryPoint
 
 from .config import PlantConfig, ShaperConfig
 from .nodes.plant import PlantNode
@@ -60,7 +61,9 @@ class Run:
     theta : numpy.ndarray
         (K, N) cable angles [rad], top to bottom.
     peak_acceleration : float
-        Largest trolley acceleration that the plant integrated [m/s^2].
+        Largest |acceleration| of the setpoints the plant received [m/s^2]: the input
+        of the pendulum (the trolley's recorded velocity also holds the ideal drive's
+        corrections onto each setpoint, which the pendulum never feels).
     swing : float
         Max |theta_i| over every cable and over the window after the move [rad].
     window : float
@@ -82,13 +85,20 @@ class Run:
 
 
 class Recorder(Node):
-    """Publishes the goal and keeps every joint_states message of the plant."""
+    """Publishes the goal; keeps every joint_states message and the peak setpoint |a|."""
 
     def __init__(self, **kwargs):
         super().__init__('demo_recorder', **kwargs)
         self.states = []
+        self.peak_acceleration = 0.0
         self.goal = self.create_publisher(Float64, 'goal', 10)
         self.create_subscription(JointState, 'joint_states', self.states.append, RECORD_QOS)
+        self.create_subscription(JointTrajectoryPoint, 'setpoint', self._on_setpoint,
+                                 RECORD_QOS)
+
+    def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
+        if msg.accelerations:
+            self.peak_acceleration = max(self.peak_acceleration, abs(msg.accelerations[0]))
 
 
 class StallFreeClock:
@@ -230,12 +240,7 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
             node.destroy_node()
     t = np.array([_stamp(m) for m in recorder.states]) - start
     q = np.array([m.position for m in recorder.states])
-    v = np.array([m.velocity[0] for m in recorder.states])
-    # Each message is one step of 1 / rate: a gap of several steps is a lost message or a
-    # pause of the plant, and the velocity change is spread over it.
-    steps = np.maximum(1.0, np.round(np.diff(t) * plant.rate))
-    peak = float(np.max(np.abs(np.diff(v) * plant.rate / steps)))
-    return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], peak,
+    return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], recorder.peak_acceleration,
                swing_after(t, q[:, 1:], planned.duration, window), window, clock.left_out)
 
 

@@ -125,7 +125,7 @@ def run(argv) -> int:
     print()
     if runs:
         print(_table(runs))
-        print('move time: planned; peak acc: the largest trolley acceleration that the plant '
+        print('move time: planned; peak acc: the largest setpoint acceleration that the plant '
               'integrated; swing: in the window after the move')
     for note in notes:
         print(f'note: {note}')
