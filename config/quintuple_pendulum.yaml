@@ -1,6 +1,7 @@
 # The five-pendulum rig of Alshaya and Alhazza (2022), Table 1: a gantry jib carrying
 # five point masses on massless cables. Shaper and simulated plant.
-shaper:
+# Sections keyed /**/<node>: they apply to the node under any namespace (-r __ns:=/crane1).
+/**/shaper:
   ros__parameters:
     method: pic
     sample_rate: 500.0
@@ -14,7 +15,7 @@ shaper:
     max_velocity: 0.3
     command_length: 0.0
     initial_position: 0.0
-plant:
+/**/plant:
   ros__parameters:
     masses: [0.21, 0.11, 0.21, 0.11, 0.11]
     lengths: [0.15, 0.15, 0.10, 0.10, 0.10]

@@ -1,5 +1,6 @@
 # A single 1 m pendulum (1 kg) under a trolley: omega = sqrt(g / l) = 3.1321 rad/s.
-shaper:
+# Sections keyed /**/<node>: they apply to the node under any namespace (-r __ns:=/crane1).
+/**/shaper:
   ros__parameters:
     method: pic
     sample_rate: 500.0
@@ -7,7 +8,7 @@ shaper:
     damping_ratios: [0.0]
     max_acceleration: 1.0
     max_velocity: 0.5
-plant:
+/**/plant:
   ros__parameters:
     masses: [1.0]
     lengths: [1.0]

@@ -1,7 +1,8 @@
 # Water sloshing in the container of Alshaya and Alhazza (2022), Sec. 4.1: width
 # W = 0.2 m, depth h = 0.02 m, zeta = 0.01. The first five sloshing modes of Eq. 21,
 # omega_i = sqrt((2i-1) pi g / W tanh((2i-1) pi h / W)) [rad/s]. No plant: shaper only.
-shaper:
+# Sections keyed /**/<node>: they apply to the node under any namespace (-r __ns:=/crane1).
+/**/shaper:
   ros__parameters:
     method: wic
     sample_rate: 500.0

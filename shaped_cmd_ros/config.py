@@ -10,7 +10,9 @@ accepts.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 import yaml
 
@@ -295,8 +297,17 @@ def _ros_tokens(argv):
 def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
     """Read ``--ros-args --params-file FILE -p name:=value`` as ``ros2 run`` passes them.
 
-    Files apply in order, then ``-p`` overrides, as rcl does; in a file, the sections
-    ``/**``, ``node_name`` and any ``.../node_name`` apply. Values of ``-p`` are YAML.
+    The values are the ones rcl gives the node ``node_name``, renamed and moved by
+    ``-r __node:=NAME`` and ``-r __ns:=/NAMESPACE`` as rcl does:
+
+    * every file and every ``-p`` adds to one ordered list of sections, in command-line
+      order: a file's section that was seen before keeps its place (its values updated),
+      a new one goes last; ``-p name:=value`` belongs to the section ``/**``;
+    * the sections whose key matches the node's fully qualified name apply in that
+      order, a later one overriding an earlier one (see :func:`node_matches`).
+
+    So ``-p`` overrides a file unless the file has a section ``/**`` ahead of the node's
+    own section, and a file given after ``-p`` overrides it: both as rcl does.
 
     Returns
     -------
@@ -310,18 +321,70 @@ def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
 
     """
     tokens = list(_ros_tokens(argv))
-    values = {}
+    fqn = node_fqn(node_name, [a for kind, args in tokens if kind == 'ros' for a in args])
+    sections = {}
     for kind, args in tokens:
         if kind == 'file':
-            values.update(load_params_file(args[0], node_name))
-    for kind, args in tokens:
-        if kind == 'param':
+            for key, params in read_params_file(args[0]).items():
+                sections.setdefault(key, {}).update(params)
+        elif kind == 'param':
             name, _, text = args[0].partition(':=')
             try:
-                values[name] = yaml.safe_load(text)
+                value = yaml.safe_load(text)
             except yaml.YAMLError as exc:
                 raise ConfigError(name, f'cannot parse value {text!r}: {exc}') from None
-    return values, [a for kind, args in tokens if kind == 'plain' for a in args]
+            sections.setdefault('/**', {})[name] = value
+    return _values_for(sections, fqn), [a for kind, args in tokens if kind == 'plain'
+                                        for a in args]
+
+
+def node_fqn(node_name: str, ros_args=()) -> str:
+    """Return the node's fully qualified name after the remaps in ``ros_args``.
+
+    ``-r __ns:=/NAMESPACE`` and ``-r __node:=NAME`` (also ``__name``), each optionally
+    prefixed ``node_name:`` to apply to this node only, as rcl applies them.
+
+    Raises
+    ------
+    ConfigError
+        For a namespace that is not absolute (rcl refuses it too).
+
+    """
+    namespace, name = '', node_name
+    for option, rule in pairwise(ros_args):
+        if option not in ('-r', '--remap') or ':=' not in rule:
+            continue
+        match, _, value = rule.partition(':=')
+        target, _, what = match.rpartition(':')
+        if target not in ('', node_name):
+            continue
+        if what == '__ns':
+            if not value.startswith('/'):
+                raise ConfigError('-r', f'__ns must be an absolute namespace, got {value!r}')
+            namespace = value.rstrip('/')
+        elif what in ('__node', '__name'):
+            name = value
+    return f'{namespace}/{name}'
+
+
+def node_matches(key: str, fqn: str) -> bool:
+    """Return True if the params-file section ``key`` applies to the node named ``fqn``.
+
+    rcl's rules: a key without a leading slash is absolute all the same; a token ``*``
+    stands for exactly one name, ``**`` for any number of them (none included), so
+    ``/**/shaper`` is the node ``shaper`` in any namespace and ``/**`` every node.
+    """
+    pattern = ''.join('(?:/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                      else '/' + re.escape(token) for token in key.strip('/').split('/'))
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def _values_for(sections: dict, fqn: str) -> dict:
+    values = {}
+    for key, params in sections.items():
+        if node_matches(key, fqn):
+            values.update(params)
+    return values
 
 
 def ros_args_without_parameters(argv) -> list:
@@ -329,8 +392,21 @@ def ros_args_without_parameters(argv) -> list:
     return [a for kind, args in _ros_tokens(argv) if kind == 'ros' for a in args]
 
 
-def load_params_file(path: str, node_name: str) -> dict:
-    """Return the ``ros__parameters`` that apply to ``node_name`` in a ROS 2 params file."""
+def read_params_file(path: str) -> dict:
+    """Return ``{section key: {name: value}}`` of a ROS 2 params file, in file order.
+
+    A section is the path of mapping keys down to a ``ros__parameters`` key, joined
+    with ``/`` (``crane1: {shaper: {ros__parameters: ...}}`` is ``crane1/shaper``);
+    nested mappings under ``ros__parameters`` give dotted names (``a: {b: 1}`` is
+    ``a.b``), as rcl reads them.
+
+    Raises
+    ------
+    ConfigError
+        An unreadable file, invalid YAML, a section without ``ros__parameters``, or a
+        key with a wildcard inside a name (rcl refuses the file).
+
+    """
     try:
         with open(path, encoding='utf-8') as f:
             data = yaml.safe_load(f) or {}
@@ -341,12 +417,41 @@ def load_params_file(path: str, node_name: str) -> dict:
         raise ConfigError('--params-file', f'{path} is not valid YAML: {where}') from None
     if not isinstance(data, dict):
         raise ConfigError('--params-file', f'{path}: expected a mapping of node names')
-    values = {}
-    for key in sorted(data, key=lambda k: k != '/**'):  # wildcard first, node section wins
-        section = data[key]
-        if key in ('/**', node_name, '/' + node_name) or str(key).endswith('/' + node_name):
-            if not isinstance(section, dict) or 'ros__parameters' not in section:
-                raise ConfigError('--params-file', f'{path}: section {key!r} has no '
-                                  'ros__parameters')
-            values.update(section['ros__parameters'] or {})
-    return values
+    sections = {}
+    for key, section in data.items():
+        _add_sections(sections, path, str(key), section)
+    return sections
+
+
+def _add_sections(sections: dict, path: str, key: str, section) -> None:
+    """Add the section ``key`` and those nested in it, depth first: the file's order."""
+    if any('*' in token and token not in ('*', '**') for token in key.split('/')):
+        raise ConfigError('--params-file', f'{path}: invalid node name {key!r} '
+                          '(* and ** stand for whole names)')
+    if not isinstance(section, dict) or not section:
+        raise ConfigError('--params-file', f'{path}: section {key!r} has no ros__parameters')
+    for sub, value in section.items():
+        if sub == 'ros__parameters':
+            sections.setdefault(key, {}).update(_flatten(value or {}))
+        else:
+            _add_sections(sections, path, f'{key}/{sub}', value)
+
+
+def _flatten(params: dict, prefix: str = '') -> dict:
+    out = {}
+    for name, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f'{prefix}{name}.'))
+        else:
+            out[prefix + str(name)] = value
+    return out
+
+
+def load_params_file(path: str, node_name: str) -> dict:
+    """Return the ``ros__parameters`` of a params file that apply to a node.
+
+    ``node_name`` is the node's fully qualified name (``/crane1/shaper``), or a bare
+    name for the node in the root namespace (``shaper``).
+    """
+    fqn = node_name if node_name.startswith('/') else '/' + node_name
+    return _values_for(read_params_file(path), fqn)

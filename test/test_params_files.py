@@ -1,0 +1,173 @@
+"""Params files as rcl reads them: section keys, their order, namespaces, dumps.
+
+The offline tools read params files with :mod:`shaped_cmd_ros.config`, the nodes through
+rcl: the tests here hold the first against the second (rclpy in this process) rather
+than against hand-written expectations, so that what ``design`` computes is what
+``shaper_node`` runs with.
+"""
+
+import json
+import os
+
+import installed
+import numpy as np
+import pytest
+import rclpy
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from shaped_cmd_ros.cli import design
+from shaped_cmd_ros.config import load_params_file, node_matches, parse_ros_args
+from shaped_cmd_ros.nodes.plant import PlantNode
+from shaped_cmd_ros.nodes.shaper import ShaperNode
+
+QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
+KEYS = ['shaper', '/shaper', 'crane1/shaper', '/crane1/shaper', '/*/shaper', '/**',
+        '/*', '/crane1/*', '/**/shaper', '/a/**', '/a/**/shaper', '/*/*', '/**/b/shaper',
+        '/**/plant']
+NAMESPACES = ['/', '/crane1', '/a/b', '/a']
+DYNAMIC = ParameterDescriptor(dynamic_typing=True)  # whatever type the file gives
+
+
+def section(key, **values):
+    """Return the YAML text of one params-file section."""
+    return f'"{key}":\n  ros__parameters:\n' + ''.join(
+        f'    {name}: {value}\n' for name, value in values.items())
+
+
+def rclpy_value(args, name='k', node_name='shaper', namespace='/'):
+    """Return the value rclpy gives parameter ``name`` of a node under ``args`` (or None)."""
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['test', '--ros-args', *args])
+    try:
+        node = Node(node_name, namespace=namespace, context=context)
+        try:
+            return node.declare_parameter(name, None, DYNAMIC).value
+        finally:
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
+@pytest.mark.parametrize('key', KEYS)
+def test_section_keys_apply_to_the_nodes_rclpy_applies_them_to(tmp_path, key):
+    path = tmp_path / 'p.yaml'
+    path.write_text(section(key, k=1))
+    for namespace in NAMESPACES:
+        fqn = namespace.rstrip('/') + '/shaper'
+        ours = load_params_file(str(path), fqn).get('k')
+        assert ours == rclpy_value(['--params-file', str(path)], namespace=namespace), fqn
+        assert node_matches(key, fqn) == (ours == 1)
+
+
+# One command line: files of two sections each ('/**' and the node's own, in either
+# order, with their values) and -p overrides, in any order.
+ARGUMENT = st.one_of(
+    st.tuples(st.just('file'), st.permutations(['/**', '/**/shaper', 'shaper']),
+              st.integers(0, 99)),
+    st.tuples(st.just('param'), st.integers(100, 199)))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(ARGUMENT, min_size=1, max_size=4))
+def test_files_and_overrides_combine_in_rcl_order(tmp_path_factory, arguments):
+    folder = tmp_path_factory.mktemp('order')
+    args = []
+    for i, (kind, *what) in enumerate(arguments):
+        if kind == 'param':
+            args += ['-p', f'k:={what[0]}']
+            continue
+        keys, value = what
+        path = folder / f'f{i}.yaml'
+        # Two of the three keys, each its own value, so every section's place shows.
+        path.write_text(''.join(section(key, k=value + j) for j, key in enumerate(keys[:2])))
+        args += ['--params-file', str(path)]
+    ours = parse_ros_args(['--ros-args', *args], 'shaper')[0]['k']
+    assert ours == rclpy_value(args), args
+
+
+def test_nested_namespaces_and_parameter_groups_read_as_rcl_reads_them(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('crane1:\n  shaper:\n    ros__parameters:\n      k: 3\n'
+                    '      group:\n        inner: 2.5\n')
+    args = ['--params-file', str(path)]
+    assert load_params_file(str(path), '/crane1/shaper') == {'k': 3, 'group.inner': 2.5}
+    assert rclpy_value(args, namespace='/crane1') == 3
+    assert rclpy_value(args, 'group.inner', namespace='/crane1') == 2.5
+    assert load_params_file(str(path), '/shaper') == {}
+
+
+def test_remaps_of_namespace_and_name_select_the_sections(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text(section('/**/shaper', k=1) + section('/crane2/shaper', k=2)
+                    + section('/**/other', k=3))
+    for remaps, namespace, name in [
+            (['-r', '__ns:=/crane2'], '/crane2', 'shaper'),
+            (['-r', 'shaper:__ns:=/crane2'], '/crane2', 'shaper'),
+            (['-r', 'plant:__ns:=/crane2'], '/', 'shaper'),
+            (['-r', '__node:=other'], '/', 'other')]:
+        args = ['--params-file', str(path), *remaps]
+        expected = rclpy_value(args)
+        assert parse_ros_args(['--ros-args', *args], 'shaper')[0]['k'] == expected
+        # ... and the remapped node is where the test expects it.
+        assert expected == rclpy_value(['--params-file', str(path)], node_name=name,
+                                       namespace=namespace)
+
+
+class TwoCranes(Node):
+    """Records the joint states of both cranes and sends goals to one of them."""
+
+    def __init__(self, context):
+        super().__init__('two_cranes', context=context)
+        self.states = {ns: [] for ns in ('crane1', 'crane2')}
+        for ns, states in self.states.items():
+            self.create_subscription(JointState, f'/{ns}/joint_states',
+                                     lambda m, s=states: s.append(m.position[0]), 100)
+        self.goal = self.create_publisher(Float64, '/crane1/goal', 10)
+
+
+@pytest.fixture
+def crane_args(tmp_path):
+    """Return the ROS arguments: the shipped file, then one that slows crane2's shaper."""
+    extra = tmp_path / 'crane2.yaml'
+    extra.write_text(section('/crane2/shaper', max_velocity=0.2))
+    return ['--ros-args', '--params-file', QUINTUPLE, '--params-file', str(extra)]
+
+
+@pytest.fixture
+def crane_context(crane_args):
+    """Return a context initialised with ``crane_args``: the files reach nodes via rcl."""
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['test', *crane_args])
+    yield context
+    context.try_shutdown()
+
+
+def test_two_shaper_plant_pairs_in_two_namespaces_at_once(
+        crane_context, spin_in_background, wait_until):
+    shapers = {ns: ShaperNode(context=crane_context, namespace=ns) for ns in ('crane1', 'crane2')}
+    plants = {ns: PlantNode(context=crane_context, namespace=ns) for ns in ('crane1', 'crane2')}
+    probe = TwoCranes(crane_context)
+    for node in shapers.values():
+        spin_in_background(node.stream_node)
+    spin_in_background(*shapers.values(), *plants.values(), probe)
+    assert shapers['crane1'].config.max_velocity == 0.3
+    assert shapers['crane2'].config.max_velocity == 0.2
+    assert plants['crane1'].pendulum.n == plants['crane2'].pendulum.n == 5
+    wait_until(lambda: all(len(s) > 10 for s in probe.states.values())
+               and probe.goal.get_subscription_count() > 0, 20.0, 'both plants')
+    probe.goal.publish(Float64(data=0.1))
+    wait_until(lambda: probe.states['crane1'][-1] > 0.01, 20.0, 'crane1 moving')
+    assert np.all(np.array(probe.states['crane2']) == 0.0)  # the other crane stays
+
+
+def test_design_reads_the_section_of_its_namespace(capsys, crane_args):
+    speeds = {}
+    for ns in ('crane1', 'crane2'):
+        assert design.main(['--json', *crane_args, '-r', f'__ns:=/{ns}']) == 0
+        speeds[ns] = json.loads(capsys.readouterr().out)['cruise_velocity']
+    assert speeds == pytest.approx({'crane1': 0.3, 'crane2': 0.2}, rel=1e-12)
