@@ -90,19 +90,34 @@ PLANT_PARAMS = (
 
 
 def check_value(param: Param, value):
-    """Return ``value`` converted to the parameter's type, or raise :class:`ConfigError`.
+    """Return ``value`` converted to the parameter's type and checked against its range.
+
+    Raises
+    ------
+    ConfigError
+        A missing value, a value of another type (see :func:`convert_value`), or a
+        double outside the parameter's range.
+
+    """
+    if value is None:
+        raise ConfigError(param.name, 'is required (no default)')
+    value = convert_value(param, value)
+    if param.kind == 'double' and (param.low is not None and value < param.low
+                                   or param.high is not None and value > param.high):
+        raise ConfigError(param.name, f'must be in [{param.low:g}, {param.high:g}], '
+                          f'got {value:g}')
+    return value
+
+
+def convert_value(param: Param, value):
+    """Return ``value`` as the parameter's type, or raise :class:`ConfigError`.
 
     Integers are accepted for doubles (YAML writes 1 for 1.0); booleans are not numbers.
+    Lists become tuples.
     """
     name, kind = param.name, param.kind
-    if value is None:
-        raise ConfigError(name, 'is required (no default)')
     if kind == 'double':
-        value = _number(name, value)
-        if param.low is not None and value < param.low or \
-                param.high is not None and value > param.high:
-            raise ConfigError(name, f'must be in [{param.low:g}, {param.high:g}], got {value:g}')
-        return value
+        return _number(name, value)
     if kind == 'string':
         if not isinstance(value, str):
             raise ConfigError(name, f'expected a string, got {value!r}')
@@ -131,12 +146,30 @@ def _number(name, value) -> float:
     return value
 
 
-def _checked(params, values: dict) -> dict:
+#: ROS's own parameters, which rclpy declares on every node (``ros2 param dump`` lists
+#: them): the tools take them and ignore them.
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def is_ros_parameter(name: str) -> bool:
+    """Return True for a parameter that ROS itself declares (or reads: QoS overrides)."""
+    return name in ROS_PARAMETERS or name.startswith('qos_overrides.')
+
+
+def check_names(params, names) -> None:
+    """Raise :class:`ConfigError` for the first name unknown to the table ``params``.
+
+    ROS's own parameters (:func:`is_ros_parameter`) are known to every table.
+    """
     known = {p.name for p in params}
-    unknown = sorted(set(values) - known)
+    unknown = sorted(n for n in set(names) - known if not is_ros_parameter(n))
     if unknown:
         raise ConfigError(unknown[0], 'unknown parameter; expected one of '
                           + ', '.join(sorted(known)))
+
+
+def _checked(params, values: dict) -> dict:
+    check_names(params, values)
     return {p.name: check_value(p, values.get(p.name, p.default)) for p in params}
 
 

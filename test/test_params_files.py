@@ -13,15 +13,27 @@ import installed
 import numpy as np
 import pytest
 import rclpy
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from shaped_cmd_ros.cli import design
-from shaped_cmd_ros.config import load_params_file, node_matches, parse_ros_args
+from shaped_cmd_ros.config import (
+    PLANT_PARAMS,
+    SHAPER_PARAMS,
+    PlantConfig,
+    ShaperConfig,
+    load_params_file,
+    node_matches,
+    parse_ros_args,
+)
+from shaped_cmd_ros.nodes.params import read_config, to_python
 from shaped_cmd_ros.nodes.plant import PlantNode
 from shaped_cmd_ros.nodes.shaper import ShaperNode
 
@@ -171,3 +183,82 @@ def test_design_reads_the_section_of_its_namespace(capsys, crane_args):
         assert design.main(['--json', *crane_args, '-r', f'__ns:=/{ns}']) == 0
         speeds[ns] = json.loads(capsys.readouterr().out)['cruise_velocity']
     assert speeds == pytest.approx({'crane1': 0.3, 'crane2': 0.2}, rel=1e-12)
+
+
+# -- ros2 param dump, and back ------------------------------------------------------------
+
+def call(node, srv_type, name, request, wait_until):
+    """Call a service from ``node`` (spinning elsewhere) and return the response."""
+    client = node.create_client(srv_type, name)
+    assert client.wait_for_service(timeout_sec=10.0), name
+    future = client.call_async(request)
+    wait_until(future.done, 10.0, name)
+    node.destroy_client(client)
+    return future.result()
+
+
+def param_dump(node, fqn, wait_until):
+    """Return ``ros2 param dump fqn`` as ros2param writes it, over the node's services.
+
+    ros2param lists the names (list_parameters), gets each value (get_parameters), nests
+    dotted names, and writes ``{fqn: {ros__parameters: ...}}`` with ``yaml.dump``.
+    """
+    names = sorted(call(node, ListParameters, f'{fqn}/list_parameters',
+                        ListParameters.Request(), wait_until).result.names)
+    values = call(node, GetParameters, f'{fqn}/get_parameters',
+                  GetParameters.Request(names=names), wait_until).values
+    params = {}
+    for name, value in zip(names, values, strict=True):
+        *groups, last = name.split('.')
+        target = params
+        for group in groups:
+            target = target.setdefault(group, {})
+        target[last] = to_python(parameter_value_to_python(value))  # ros2param: list()
+    return yaml.dump({fqn: {'ros__parameters': params}}, default_flow_style=False)
+
+
+def overrides(values):
+    """Return rclpy parameter overrides for ``{name: value}``."""
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def test_a_dump_loads_back_into_both_nodes_and_design(
+        ros_context, spin_in_background, wait_until, tmp_path, capsys):
+    shaper_values = load_params_file(QUINTUPLE, 'shaper')
+    plant_values = load_params_file(QUINTUPLE, 'plant')
+    # Empty lists among the values (rcl reads [] without a type), integers for doubles.
+    shaper = ShaperNode(context=ros_context, parameter_overrides=overrides(
+        dict(shaper_values, max_acceleration=1, position_limits=[], derivative_modes=[])))
+    plant = PlantNode(context=ros_context, parameter_overrides=overrides(plant_values))
+    probe = Node('dumper', context=ros_context)
+    spin_in_background(shaper.stream_node)
+    spin_in_background(shaper, plant, probe)
+    for node, table, config_class in ((shaper, SHAPER_PARAMS, ShaperConfig),
+                                      (plant, PLANT_PARAMS, PlantConfig)):
+        text = param_dump(probe, node.get_fully_qualified_name(), wait_until)
+        dumped = yaml.safe_load(text)[node.get_fully_qualified_name()]['ros__parameters']
+        assert {'use_sim_time', 'start_type_description_service'} <= set(dumped)
+        path = tmp_path / f'{node.get_name()}.yaml'
+        path.write_text(text)
+        # A node started from the dump through rcl, as --params-file gives it.
+        context = rclpy.Context()
+        rclpy.init(context=context, args=['test', '--ros-args', '--params-file', str(path)])
+        try:
+            again = type(node)(context=context)
+            try:
+                assert read_config(again, table, config_class) == \
+                    read_config(node, table, config_class)
+                for name in dumped:  # the same types, the table's
+                    assert again.get_parameter(name).type_ == node.get_parameter(name).type_
+            finally:
+                again.destroy_node()
+        finally:
+            context.try_shutdown()
+    assert shaper.get_parameter('max_acceleration').value == 1.0
+    assert shaper.get_parameter('position_limits').type_ == Parameter.Type.DOUBLE_ARRAY
+    assert 'max_acceleration: 1.0' in (tmp_path / 'shaper.yaml').read_text()
+    # design from the dump: the same command.
+    assert design.main(['--json', '--ros-args', '--params-file',
+                        str(tmp_path / 'shaper.yaml')]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary['command_length'] == shaper.planner.command_length

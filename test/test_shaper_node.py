@@ -32,6 +32,7 @@ from shaped_cmd_ros.design import make_planner
 from shaped_cmd_ros.move import Move, PolySegment
 from shaped_cmd_ros.nodes import shaper as shaper_module
 from shaped_cmd_ros.nodes.params import (
+    ROS_TYPES,
     declare_params,
     read_config,
     read_params,
@@ -213,7 +214,9 @@ def test_every_parameter_is_declared_with_its_descriptor(ros_context):
         for param in SHAPER_PARAMS:
             d = node.describe_parameter(param.name)
             assert d.description == param.description
-            assert d.read_only == param.read_only and d.dynamic_typing
+            assert d.read_only == param.read_only and not d.dynamic_typing
+            # The table's type, declared and stored: never inferred from the value.
+            assert d.type == ROS_TYPES[param.kind] == node.get_parameter(param.name).type_.value
             ranges = d.floating_point_range
             if param.kind == 'double' and (param.low is not None or param.high is not None):
                 low = -math.inf if param.low is None else param.low
@@ -222,9 +225,6 @@ def test_every_parameter_is_declared_with_its_descriptor(ros_context):
             else:
                 assert not ranges
         assert 'required' in node.describe_parameter('max_velocity').additional_constraints
-        # An empty default list gets the table's array type, not rclpy's byte array.
-        assert node.get_parameter('derivative_modes').type_ == Parameter.Type.INTEGER_ARRAY
-        assert node.get_parameter('extra_frequencies').type_ == Parameter.Type.DOUBLE_ARRAY
         assert read_config(node, SHAPER_PARAMS, ShaperConfig) == CFG
     finally:
         node.destroy_node()

@@ -12,11 +12,13 @@ in its ``add_on_set_parameters_callback``::
         lambda changes: validate_changes(node, PLANT_PARAMS, changes,
                                          PlantConfig.from_values).result)
 
-Every parameter is declared with ``dynamic_typing``: rclpy then accepts an integer in a
-YAML file for a double (``max_acceleration: 1``) instead of failing the declaration, and
-the table's own check converts it or refuses a wrong type with a message that names the
-parameter. The descriptor still carries the description, the range of a bounded double
-and ``read_only``, so ``ros2 param describe`` shows them and rclpy enforces the last two.
+Every parameter is declared with the table's type, statically: a change never changes
+a parameter's type (``ros2 param describe`` and ``dump`` always show the table's). Two
+values of another type are taken for what they mean, at start-up and at run time alike:
+an integer for a double (``max_acceleration: 1`` in a file, ``ros2 param set ... 1``)
+becomes that double, and an empty list, which rcl reads as a value without a type (it
+cannot infer one from no elements), becomes the empty list of the table's array type.
+The descriptor carries the description, the range of a bounded double and ``read_only``.
 """
 
 from __future__ import annotations
@@ -32,11 +34,11 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..config import REQUIRED, ConfigError, Param, check_value
+from ..config import REQUIRED, ConfigError, Param, check_value, convert_value
 
 #: The ROS parameter type of each kind of :class:`~shaped_cmd_ros.config.Param`.
 ROS_TYPES = {
@@ -51,18 +53,18 @@ ROS_TYPES = {
 def descriptor(param: Param) -> ParameterDescriptor:
     """Return the ROS descriptor of a table entry.
 
-    The description (with units) is the table's; a double with a finite bound gets a
-    ``FloatingPointRange`` (an infinite other side stays infinite); ``additional_constraints``
-    says what the dynamic typing hides: the expected type, and whether a value is required.
+    The type is the table's (static: no change alters it), the description (with units)
+    the table's; a double with a finite bound gets a ``FloatingPointRange`` (an infinite
+    other side stays infinite); ``additional_constraints`` says what the type does not:
+    that an integer is taken for a double, and whether a value is required.
     """
-    constraints = [f'type {param.kind}' + (' (an integer is accepted)'
-                                           if param.kind.startswith('double') else '')]
+    constraints = ['an integer is taken for a double'] if param.kind.startswith('double') \
+        else []
     if param.default is REQUIRED:
         constraints.append('required: no default, must be given at start-up')
     d = ParameterDescriptor(
         name=param.name, type=ROS_TYPES[param.kind], description=param.description,
-        additional_constraints='; '.join(constraints), read_only=param.read_only,
-        dynamic_typing=True)
+        additional_constraints='; '.join(constraints), read_only=param.read_only)
     low = -math.inf if param.low is None else param.low
     high = math.inf if param.high is None else param.high
     if param.kind == 'double' and (math.isfinite(low) or math.isfinite(high)):
@@ -81,42 +83,71 @@ def to_python(value):
     return value
 
 
-def declare_params(node: Node, table: Iterable[Param]) -> None:
-    """Declare every parameter of ``table`` on ``node``, overrides applied.
+def as_table_type(param: Param, parameter: Parameter) -> Parameter:
+    """Return ``parameter`` converted to the table's type if its value means one.
 
-    A required parameter (default ``None``) without an override is declared unset rather
-    than failing here: the configuration class then reports it as required, by name.
+    An integer for a double, integers for doubles, an empty list of any type for an
+    array: converted. Anything else is returned unchanged, for the checks to refuse.
+    """
+    if parameter.type_ == Parameter.Type.NOT_SET:
+        return parameter  # in a set request: "delete", which a declared parameter refuses
+    try:
+        return _typed(param, convert_value(param, to_python(parameter.value)))
+    except ConfigError:
+        return parameter
+
+
+def _typed(param: Param, value) -> Parameter:
+    value = list(value) if param.kind.endswith('[]') else value
+    return Parameter(param.name, Parameter.Type(ROS_TYPES[param.kind]), value)
+
+
+def declare_params(node: Node, table: Iterable[Param]) -> None:
+    """Declare every parameter of ``table`` on ``node`` with its type, overrides applied.
+
+    An override is checked against the table (type and range) and converted to the
+    table's type (:func:`as_table_type`). A required parameter (default ``None``)
+    without an override is declared unset rather than failing here: the configuration
+    class then reports it as required, by name. Changes at run time are converted the
+    same way, by a pre-set callback registered here.
 
     Raises
     ------
     ConfigError
-        An override outside the range of its descriptor (rclpy refuses to declare it),
-        with the table's message.
+        An override of the wrong type or outside the range, with the table's message.
 
     """
+    table = tuple(table)
+    overrides = node._parameter_overrides  # rclpy's: the files' and -p values for the node
     for param in table:
-        default = None if param.default is REQUIRED else param.default
-        try:
-            declared = node.declare_parameter(param.name, default, descriptor(param))
-        except InvalidParameterValueException as exc:
-            # Declare it without the range to read the refused value, so that the message
-            # is the table's ("must be in [low, high], got x"), the same as `design` gives.
-            loose = descriptor(param)
-            loose.floating_point_range = []
-            value = node.declare_parameter(param.name, default, loose).value
-            check_value(param, to_python(value))
-            raise ConfigError(param.name, str(exc)) from None
-        # rclpy cannot infer the element type of an empty list and declares it a byte
-        # array; give it the table's array type so that `ros2 param get` shows the kind.
-        if (declared.value == [] and declared.type_ == Parameter.Type.BYTE_ARRAY
-                and param.kind.endswith('[]') and not param.read_only):
-            node.set_parameters([Parameter(param.name, Parameter.Type(ROS_TYPES[param.kind]),
-                                           [])])
+        value = param.default
+        if param.name in overrides:
+            override = overrides[param.name]
+            # rcl reads an empty list as a value without a type: it has no element to
+            # infer one from. It is the empty list, of whatever type the table says.
+            unset = override.type_ == Parameter.Type.NOT_SET
+            value = check_value(param, [] if unset else to_python(override.value))
+        if value is REQUIRED:
+            parameter = Parameter(param.name, Parameter.Type.NOT_SET, None)
+        else:
+            parameter = _typed(param, value)
+        # What declare_parameter does, but with the table's type: declare_parameter would
+        # infer the type from the value, and takes an empty list for a byte array.
+        node._declare_parameter_common([parameter], {param.name: descriptor(param)})
+    by_name = {p.name: p for p in table}
+    node.add_pre_set_parameters_callback(lambda parameters: [
+        as_table_type(by_name[p.name], p) if p.name in by_name else p for p in parameters])
 
 
 def read_params(node: Node, table: Iterable[Param]) -> dict:
     """Return ``{name: value}`` of the table's parameters; an unset one gives ``None``."""
-    return {p.name: to_python(node.get_parameter(p.name).value) for p in table}
+    values = {}
+    for p in table:
+        try:
+            values[p.name] = to_python(node.get_parameter(p.name).value)
+        except ParameterUninitializedException:  # a required one that was not given
+            values[p.name] = None
+    return values
 
 
 def read_config(node: Node, table: Iterable[Param], config_class):
