@@ -285,6 +285,8 @@ def write_params(tmp_path, **plant):
     ({'rate': 0.0}, 'rate'),  # outside the descriptor's range
     ({'gravity': "'strong'"}, 'gravity'),
     ({'joint_damping': [0.1, 0.2]}, 'joint_damping'),
+    ({'gravty': 9.81}, "'gravty': unknown parameter"),  # a typo is no default
+    ({'masses': []}, "'masses': at least one mass"),  # rcl: [] has no type
 ])
 def test_bad_parameters_give_one_error_line_and_exit_code_2(tmp_path, plant, name):
     proc = subprocess.run(

@@ -591,6 +591,9 @@ def shaper_yaml(**changes):
     (shaper_yaml(natural_frequencies=None), "'natural_frequencies': is required"),
     (shaper_yaml(method='fast'), "parameter 'method'"),
     (shaper_yaml(command_length=0.8), 'command_length 0.8 s needs'),
+    (shaper_yaml(comand_length=1.5), "'comand_length': unknown parameter; expected one of"),
+    (shaper_yaml(natural_frequencies=[]), "'natural_frequencies': at least one mode"),
+    (shaper_yaml(max_velocity=[]), "'max_velocity': expected a number, got []"),
     ('shaper:\n  ros__parameters:\n    max_acceleration: [1,\n', 'not valid YAML'),
     (None, 'cannot read'),
 ])
@@ -602,3 +605,29 @@ def test_bad_parameter_files_give_one_error_line_and_exit_code_2(tmp_path, text,
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and 'error' in lines[0] and words in lines[0], proc.stderr
+
+
+def test_unknown_names_are_refused_only_where_they_apply_to_the_node(tmp_path):
+    """A typo in -p, or in the node's section, stops the node; the plant's section not."""
+    path = write_params(tmp_path, shaper_yaml() + 'plant:\n  ros__parameters:\n'
+                        '    masses: [1.0]\n')
+    for extra, code in ((['-p', 'comand_length:=1.5'], 2), ([], None)):
+        proc = subprocess.Popen(
+            [installed.executable('shaper_node'), '--ros-args', '--params-file', path,
+             *extra], env=installed.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True)
+        try:
+            if code is None:  # it runs: stop it once it has started
+                line = ''
+                while 'holding' not in line:
+                    line = proc.stderr.readline()
+                    assert line, 'shaper_node ended before it started'
+                proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+        if code is not None:
+            assert proc.returncode == code and err.count('\n') == 1, err
+            assert "parameter 'comand_length': unknown parameter" in err
+        else:
+            assert proc.returncode == 0, err

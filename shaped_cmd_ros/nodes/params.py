@@ -38,7 +38,7 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..config import REQUIRED, ConfigError, Param, check_value, convert_value
+from ..config import REQUIRED, ConfigError, Param, check_names, check_value, convert_value
 
 #: The ROS parameter type of each kind of :class:`~shaped_cmd_ros.config.Param`.
 ROS_TYPES = {
@@ -114,11 +114,15 @@ def declare_params(node: Node, table: Iterable[Param]) -> None:
     Raises
     ------
     ConfigError
-        An override of the wrong type or outside the range, with the table's message.
+        An override for a name that is neither the table's nor ROS's own (a typo in the
+        node's section of a params file, or in ``-p``), or of the wrong type, or outside
+        the range, with the table's message (the one ``design`` gives).
 
     """
     table = tuple(table)
     overrides = node._parameter_overrides  # rclpy's: the files' and -p values for the node
+    # rclpy ignores an override that no declaration asks for: a typo would go unnoticed.
+    check_names(table, overrides)
     for param in table:
         value = param.default
         if param.name in overrides:
