@@ -34,7 +34,8 @@ class Param:
     """One declared parameter.
 
     ``kind`` is one of ``double``, ``double[]``, ``int[]``, ``string``, ``bool``; ``low``
-    and ``high`` bound a double (inclusive) for the ROS descriptor and the checks.
+    and ``high`` bound a double (inclusive), ``above`` from below (exclusive: the value
+    must be greater), for the checks and the ROS descriptor (see :func:`rule`).
     """
 
     name: str
@@ -44,6 +45,7 @@ class Param:
     low: float | None = None
     high: float | None = None
     read_only: bool = False
+    above: float | None = None
 
 
 METHODS = ('pic', 'wic', 'torb', 'zv', 'zvd', 'ei', 'ruckig')
@@ -55,8 +57,8 @@ SHAPER_PARAMS = (
     Param('natural_frequencies', 'double[]', REQUIRED, 'modes to cancel [rad/s]'),
     Param('damping_ratios', 'double[]', [0.0],
           'damping ratio of each mode, or one for all [-], 0 <= zeta < 1'),
-    Param('max_acceleration', 'double', REQUIRED, 'acceleration limit [m/s^2]', 0.0, math.inf),
-    Param('max_velocity', 'double', REQUIRED, 'velocity limit [m/s]', 0.0, math.inf),
+    Param('max_acceleration', 'double', REQUIRED, 'acceleration limit [m/s^2]', above=0.0),
+    Param('max_velocity', 'double', REQUIRED, 'velocity limit [m/s]', above=0.0),
     Param('max_jerk', 'double', 0.0, 'jerk limit of the ruckig method [m/s^3], 0: unlimited',
           0.0, math.inf),
     Param('command_length', 'double', 0.0,
@@ -70,7 +72,7 @@ SHAPER_PARAMS = (
           'relative band over which every mode may be off (0.15 = +-15 %), 0: none', 0.0, 0.9),
     Param('residual_tolerance', 'double', 0.05,
           'allowed residual of every mode over that of an unshaped velocity step [-]',
-          0.0, 1.0),
+          high=1.0, above=0.0),
     Param('initial_position', 'double', 0.0, 'position at start-up [m]', read_only=True),
     Param('position_limits', 'double[]', [], '[min, max] goal positions [m], []: none'),
 )
@@ -78,7 +80,7 @@ SHAPER_PARAMS = (
 PLANT_PARAMS = (
     Param('masses', 'double[]', REQUIRED, 'point masses, top to bottom [kg]', read_only=True),
     Param('lengths', 'double[]', REQUIRED, 'cable lengths, top to bottom [m]', read_only=True),
-    Param('gravity', 'double', 9.81, 'gravitational acceleration [m/s^2]', 0.0, math.inf,
+    Param('gravity', 'double', 9.81, 'gravitational acceleration [m/s^2]', above=0.0,
           read_only=True),
     Param('joint_damping', 'double[]', [0.0],
           'viscous damping at each joint, or one for all [N m s/rad]', read_only=True),
@@ -102,11 +104,28 @@ def check_value(param: Param, value):
     if value is None:
         raise ConfigError(param.name, 'is required (no default)')
     value = convert_value(param, value)
-    if param.kind == 'double' and (param.low is not None and value < param.low
-                                   or param.high is not None and value > param.high):
-        raise ConfigError(param.name, f'must be in [{param.low:g}, {param.high:g}], '
-                          f'got {value:g}')
+    if param.kind == 'double' and not _within(param, value):
+        raise ConfigError(param.name, f'must be {rule(param)}, got {value!r}')
     return value
+
+
+def _within(param: Param, value: float) -> bool:
+    return ((param.low is None or value >= param.low)
+            and (param.high is None or value <= param.high)
+            and (param.above is None or value > param.above))
+
+
+def rule(param: Param) -> str:
+    """Return the range of a double as text: ``in [0, 0.9]``, ``> 0``, ``> 0 and <= 1``.
+
+    An empty string for a parameter without one.
+    """
+    low, high, above = param.low, param.high, param.above
+    if low is not None and high is not None:
+        return f'in [{low:g}, {high:g}]'
+    parts = [f'> {above:g}' if above is not None else '',
+             f'>= {low:g}' if low is not None else '', f'<= {high:g}' if high is not None else '']
+    return ' and '.join(p for p in parts if p)
 
 
 def convert_value(param: Param, value):
@@ -142,7 +161,7 @@ def _number(name, value) -> float:
         raise ConfigError(name, f'expected a number, got {value!r}')
     value = float(value)
     if not math.isfinite(value):
-        raise ConfigError(name, f'must be finite, got {value}')
+        raise ConfigError(name, f'must be finite, got {value!r}')
     return value
 
 
@@ -164,8 +183,13 @@ def check_names(params, names) -> None:
     known = {p.name for p in params}
     unknown = sorted(n for n in set(names) - known if not is_ros_parameter(n))
     if unknown:
-        raise ConfigError(unknown[0], 'unknown parameter; expected one of '
-                          + ', '.join(sorted(known)))
+        raise unknown_parameter(params, unknown[0])
+
+
+def unknown_parameter(params, name: str) -> ConfigError:
+    """Return the error for ``name``, unknown to the table ``params``: it lists them."""
+    return ConfigError(name, 'unknown parameter; expected one of '
+                       + ', '.join(sorted(p.name for p in params)))
 
 
 def _checked(params, values: dict) -> dict:
@@ -204,11 +228,6 @@ class ShaperConfig:
         if v['method'] not in METHODS:
             raise ConfigError('method', f"expected one of {', '.join(METHODS)}, "
                               f"got {v['method']!r}")
-        for name in ('max_acceleration', 'max_velocity'):
-            if v[name] <= 0.0:
-                raise ConfigError(name, f'must be > 0, got {v[name]:g}')
-        if v['residual_tolerance'] <= 0.0:
-            raise ConfigError('residual_tolerance', 'must be > 0')
         cfg = cls(**v)
         try:
             modes = cfg.modes
@@ -278,8 +297,6 @@ class PlantConfig:
         for name in ('masses', 'lengths'):
             if any(x <= 0.0 for x in getattr(cfg, name)):
                 raise ConfigError(name, 'must be > 0')
-        if cfg.gravity <= 0.0:
-            raise ConfigError('gravity', 'must be > 0')
         if len(cfg.joint_damping) not in (1, len(cfg.masses)):
             raise ConfigError('joint_damping', f'expected 1 or {len(cfg.masses)} values')
         if any(c < 0.0 for c in cfg.joint_damping):

@@ -36,8 +36,11 @@ def test_integers_are_accepted_for_doubles():
 
 
 @pytest.mark.parametrize('change, name, words', [
-    ({'max_velocity': -1.0}, 'max_velocity', 'must be in'),
-    ({'max_velocity': 0.0}, 'max_velocity', 'must be > 0'),
+    ({'max_velocity': -1.0}, 'max_velocity', 'must be > 0, got -1.0'),
+    ({'max_velocity': 0}, 'max_velocity', 'must be > 0, got 0.0'),
+    ({'residual_tolerance': 0.0}, 'residual_tolerance', 'must be > 0 and <= 1'),
+    ({'frequency_tolerance': 0.9000000000000001}, 'frequency_tolerance',
+     r'must be in \[0, 0.9\], got 0.9000000000000001'),  # repr: every digit
     ({'max_acceleration': 'fast'}, 'max_acceleration', 'expected a number'),
     ({'max_acceleration': True}, 'max_acceleration', 'expected a number'),
     ({'max_acceleration': math.nan}, 'max_acceleration', 'must be finite'),

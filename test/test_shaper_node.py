@@ -27,7 +27,13 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from shaped_cmd_ros.analysis import sample_times
-from shaped_cmd_ros.config import SHAPER_PARAMS, ConfigError, ShaperConfig, load_params_file
+from shaped_cmd_ros.config import (
+    SHAPER_PARAMS,
+    ConfigError,
+    ShaperConfig,
+    load_params_file,
+    rule,
+)
 from shaped_cmd_ros.design import make_planner
 from shaped_cmd_ros.move import Move, PolySegment
 from shaped_cmd_ros.nodes import shaper as shaper_module
@@ -217,13 +223,18 @@ def test_every_parameter_is_declared_with_its_descriptor(ros_context):
             assert d.read_only == param.read_only and not d.dynamic_typing
             # The table's type, declared and stored: never inferred from the value.
             assert d.type == ROS_TYPES[param.kind] == node.get_parameter(param.name).type_.value
+            # A range where the closed interval is the whole rule, else none (> 0 is
+            # not one); the rule is stated in the constraints either way.
             ranges = d.floating_point_range
-            if param.kind == 'double' and (param.low is not None or param.high is not None):
+            if param.kind == 'double' and param.above is None and (
+                    param.low is not None or param.high is not None):
                 low = -math.inf if param.low is None else param.low
                 high = math.inf if param.high is None else param.high
                 assert (ranges[0].from_value, ranges[0].to_value) == (low, high)
             else:
                 assert not ranges
+            if param.kind == 'double':
+                assert rule(param) in d.additional_constraints
         assert 'required' in node.describe_parameter('max_velocity').additional_constraints
         assert read_config(node, SHAPER_PARAMS, ShaperConfig) == CFG
     finally:
@@ -468,7 +479,7 @@ def test_parameter_changes_are_validated_and_apply_from_the_next_move(
         return future.result().results[0]
 
     refused = {
-        'max_acceleration': -1.0,  # below the descriptor's range: rclpy refuses
+        'max_acceleration': -1.0,  # out of range: the table's check refuses
         'sample_rate': 1000.0,  # read only
         'method': 'fast',  # the configuration refuses
         'natural_frequencies': [],
@@ -586,7 +597,8 @@ def shaper_yaml(**changes):
 
 
 @pytest.mark.parametrize('text, words', [
-    (shaper_yaml(max_acceleration=-0.9), "'max_acceleration': must be in [0, inf], got -0.9"),
+    (shaper_yaml(max_acceleration=-0.9), "'max_acceleration': must be > 0, got -0.9"),
+    (shaper_yaml(sample_rate=0.5), "'sample_rate': must be in [1, 100000], got 0.5"),
     (shaper_yaml(max_velocity=0), "'max_velocity': must be > 0"),
     (shaper_yaml(natural_frequencies=None), "'natural_frequencies': is required"),
     (shaper_yaml(method='fast'), "parameter 'method'"),

@@ -1,16 +1,15 @@
 """ROS 2 parameters from the tables of :mod:`shaped_cmd_ros.config`, for every node.
 
-A node declares its table with :func:`declare_params`, reads the values (overrides from
-``--ros-args`` applied) with :func:`read_params` into the plain dict that
-``ShaperConfig.from_values`` or ``PlantConfig.from_values`` validates (or both at once
-with :func:`read_config`), and checks changes at run time with :func:`validate_changes`
-in its ``add_on_set_parameters_callback``::
+A node is a :class:`TableNode` of its table: it declares the table (:func:`declare_params`),
+reads the values (overrides from ``--ros-args`` applied) with :func:`read_config` into the
+configuration class (``ShaperConfig.from_values``, ``PlantConfig.from_values``), and
+checks the values of a change together with :func:`validate_changes` in its
+``add_on_set_parameters_callback``::
 
-    declare_params(node, PLANT_PARAMS)
-    config = read_config(node, PLANT_PARAMS, PlantConfig)   # raises ConfigError
-    node.add_on_set_parameters_callback(
-        lambda changes: validate_changes(node, PLANT_PARAMS, changes,
-                                         PlantConfig.from_values).result)
+    class PlantNode(TableNode):
+        def __init__(self, **kwargs):
+            super().__init__('plant', PLANT_PARAMS, **kwargs)   # raises ConfigError
+            config = read_config(self, PLANT_PARAMS, PlantConfig)
 
 Every parameter is declared with the table's type, statically: a change never changes
 a parameter's type (``ros2 param describe`` and ``dump`` always show the table's). Two
@@ -18,7 +17,14 @@ values of another type are taken for what they mean, at start-up and at run time
 an integer for a double (``max_acceleration: 1`` in a file, ``ros2 param set ... 1``)
 becomes that double, and an empty list, which rcl reads as a value without a type (it
 cannot infer one from no elements), becomes the empty list of the table's array type.
-The descriptor carries the description, the range of a bounded double and ``read_only``.
+The descriptor carries the description, the range where it is a closed interval
+(the rule as text otherwise) and ``read_only``.
+
+A change is checked parameter by parameter in the table's words before rclpy sees it
+(:func:`refusal`), then as a whole by the node's callback; a refusal changes nothing
+and is answered, logged once and handed to :meth:`TableNode.parameter_refused` in one
+style, ``parameter change NAMES refused: parameter 'NAME': why``, for a name that was
+never declared and for a request that rclpy cannot read too.
 """
 
 from __future__ import annotations
@@ -34,11 +40,21 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..config import REQUIRED, ConfigError, Param, check_names, check_value, convert_value
+from ..config import (
+    REQUIRED,
+    ConfigError,
+    Param,
+    check_names,
+    check_value,
+    convert_value,
+    rule,
+    unknown_parameter,
+)
 
 #: The ROS parameter type of each kind of :class:`~shaped_cmd_ros.config.Param`.
 ROS_TYPES = {
@@ -54,20 +70,26 @@ def descriptor(param: Param) -> ParameterDescriptor:
     """Return the ROS descriptor of a table entry.
 
     The type is the table's (static: no change alters it), the description (with units)
-    the table's; a double with a finite bound gets a ``FloatingPointRange`` (an infinite
-    other side stays infinite); ``additional_constraints`` says what the type does not:
-    that an integer is taken for a double, and whether a value is required.
+    the table's. A double whose range is a closed interval gets it as its
+    ``FloatingPointRange`` (an infinite end stays infinite), which is then the whole
+    rule; any other range (``> 0``) cannot be one, so it is only stated, in
+    ``additional_constraints``, with what the type does not say: that an integer is
+    taken for a double, and whether a value is required.
     """
-    constraints = ['an integer is taken for a double'] if param.kind.startswith('double') \
-        else []
+    constraints = []
+    if param.kind == 'double' and rule(param):
+        constraints.append(rule(param))
+    if param.kind.startswith('double'):
+        constraints.append('an integer is taken for a double')
     if param.default is REQUIRED:
         constraints.append('required: no default, must be given at start-up')
     d = ParameterDescriptor(
         name=param.name, type=ROS_TYPES[param.kind], description=param.description,
         additional_constraints='; '.join(constraints), read_only=param.read_only)
-    low = -math.inf if param.low is None else param.low
-    high = math.inf if param.high is None else param.high
-    if param.kind == 'double' and (math.isfinite(low) or math.isfinite(high)):
+    if param.kind == 'double' and param.above is None and (param.low is not None
+                                                           or param.high is not None):
+        low = -math.inf if param.low is None else param.low
+        high = math.inf if param.high is None else param.high
         d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
     return d
 
@@ -223,3 +245,125 @@ def validate_changes(node: Node, table: Iterable[Param], changes: Iterable[Param
     except errors as exc:
         return Validation(SetParametersResult(successful=False, reason=str(exc)), None)
     return Validation(SetParametersResult(successful=True), built)
+
+
+def refusal(node: Node, table: Iterable[Param], parameters: Iterable[Parameter]) -> str:
+    """Return why a set of ``parameters`` must be refused before rclpy sees it, or ''.
+
+    Each parameter on its own, in the table's words: a name the node has not declared,
+    a parameter of the table that is read only, unset (a delete) or of a wrong type or
+    range. What is left to check (the values together) is the configuration's, in the
+    ``on_set_parameters`` callback; parameters outside the table (``use_sim_time``) are
+    left to rclpy.
+    """
+    table = {p.name: p for p in table}
+    for parameter in parameters:
+        param = table.get(parameter.name)
+        if not node.has_parameter(parameter.name):
+            return str(unknown_parameter(table.values(), parameter.name))
+        if param is None:
+            continue
+        if param.read_only:
+            return str(ConfigError(param.name, 'read only: set it at start-up'))
+        if parameter.type_ == Parameter.Type.NOT_SET:
+            return str(ConfigError(param.name, 'cannot be deleted (unset)'))
+        try:
+            check_value(param, to_python(parameter.value))
+        except ConfigError as exc:
+            return str(exc)
+    return ''
+
+
+#: The parameter types that rclpy reads from a request: any other fails to convert.
+_KNOWN_TYPES = frozenset(t.value for t in Parameter.Type)
+
+
+class TableNode(Node):
+    """A node whose parameters are a table of :mod:`shaped_cmd_ros.config`.
+
+    It declares the table (:func:`declare_params`), and sees every parameter change
+    before rclpy does: a change that :func:`refusal` or rclpy (the node's own
+    ``on_set_parameters`` callbacks) refuses changes nothing, and its reason goes to
+    :meth:`parameter_refused`, whoever refused it, in one style: ``parameter change
+    NAMES refused: parameter 'NAME': why``. A set request that rclpy cannot read (a
+    parameter type it does not know, which raises inside rclpy's parameter service) is
+    refused the same way and the node goes on.
+
+    Parameters
+    ----------
+    node_name : str
+        As for :class:`rclpy.node.Node`.
+    table : iterable of Param
+        The node's parameters.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    ConfigError
+        An override that the table refuses (see :func:`declare_params`).
+
+    """
+
+    def __init__(self, node_name: str, table: Iterable[Param], **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._table = tuple(table)
+        declare_params(self, self._table)
+        for service in self.services:
+            if service.srv_type in (SetParameters, SetParametersAtomically):
+                service.callback = self._readable_only(service.srv_type, service.callback)
+
+    def parameter_refused(self, reason: str) -> None:
+        """Log a refused parameter change as a warning (override to report it more)."""
+        self.get_logger().warning(reason)
+
+    def set_parameters(self, parameter_list):
+        """Set parameters one by one, each as :meth:`set_parameters_atomically`."""
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def set_parameters_atomically(self, parameter_list):
+        """Set parameters all or none; a refusal is reported, an unknown name included.
+
+        rclpy raises for a name it has not declared (and names none of them in the
+        message); here that is a refusal like any other.
+        """
+        reason = refusal(self, self._table, parameter_list)
+        result = (SetParametersResult(successful=False, reason=reason) if reason
+                  else super().set_parameters_atomically(parameter_list))
+        if not result.successful:
+            self._refused(parameter_list, result.reason)
+        return result
+
+    def _refused(self, names, reason: str) -> None:
+        names = ', '.join(getattr(p, 'name', p) for p in names)
+        self.parameter_refused(f'parameter change {names} refused: {reason}')
+
+    def _readable_only(self, srv_type, callback):
+        """Wrap a set service callback: parameters of a type rclpy cannot read are refused.
+
+        SetParameters answers each parameter on its own, SetParametersAtomically all or
+        none, as rclpy's service does.
+        """
+        def guarded(request, response):
+            bad = [p.name for p in request.parameters if p.value.type not in _KNOWN_TYPES]
+            if not bad:
+                return callback(request, response)
+            types = {p.name: p.value.type for p in request.parameters}
+            if srv_type is SetParametersAtomically:
+                reason = str(ConfigError(bad[0], f'unknown parameter type {types[bad[0]]}'))
+                self._refused(request.parameters, reason)
+                response.result = SetParametersResult(successful=False, reason=reason)
+                return response
+            for p in request.parameters:
+                if p.name in bad:
+                    reason = str(ConfigError(p.name, f'unknown parameter type {types[p.name]}'))
+                    self._refused([p], reason)
+                    response.results.append(SetParametersResult(successful=False,
+                                                                reason=reason))
+                else:
+                    one = callback(SetParameters.Request(parameters=[p]),
+                                   SetParameters.Response())
+                    response.results.extend(one.results)
+            return response
+
+        return guarded

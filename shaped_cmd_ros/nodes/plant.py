@@ -46,7 +46,6 @@ from contextlib import contextmanager
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -54,7 +53,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..config import PLANT_PARAMS, ConfigError, PlantConfig, parse_ros_args
 from ..plant.pendulum import Pendulum, make_state, step_rk4
-from .params import declare_params, read_config
+from .params import TableNode, read_config
 
 NODE_NAME = 'plant'
 
@@ -73,7 +72,7 @@ SHUTDOWN_POLL = 0.1
 WARN_PERIOD = 1.0
 
 
-class PlantNode(Node):
+class PlantNode(TableNode):
     """The simulated multiple pendulum on a trolley, node ``plant``.
 
     Parameters
@@ -100,9 +99,8 @@ class PlantNode(Node):
     """
 
     def __init__(self, *, clock: Callable[[], float] = time.monotonic, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, PLANT_PARAMS, **kwargs)
         self._monotonic = clock
-        declare_params(self, PLANT_PARAMS)
         cfg = read_config(self, PLANT_PARAMS, PlantConfig)
         self.pendulum = Pendulum(cfg.masses, cfg.lengths, cfg.gravity, cfg.joint_damping)
         self.rate = cfg.rate

@@ -49,9 +49,11 @@ Goals
 ROS parameters
 --------------
 Those of ``SHAPER_PARAMS`` in :mod:`shaped_cmd_ros.config` (``ros2 param describe``
-shows descriptions, units and ranges). ``sample_rate`` and ``initial_position`` are read
-only. A change at run time is validated and designed before it is accepted; a refused
-change keeps the old values, is logged once and reported in ``last_rejection``. An
+shows types, descriptions, units and ranges); the types never change, an integer for a
+double is taken as that double. ``sample_rate`` and ``initial_position`` are read only.
+A change at run time is validated and designed before it is accepted; a refused change
+(a bad value, an unknown name, a request rclpy cannot read) keeps the old values, is
+logged once and reported in ``last_rejection`` (:class:`~.params.TableNode`). An
 accepted change applies from the next move that starts from rest: a move in progress,
 retargets included, keeps the planner it started with. A change of ``position_limits``
 that would exclude the motion in progress is refused.
@@ -85,7 +87,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig, parse_ros_args
 from ..design import DesignError, make_planner
 from ..move import Move
-from .params import declare_params, read_config, validate_changes
+from .params import TableNode, read_config, validate_changes
 
 NODE_NAME = 'shaper'
 #: Period of the status published when nothing changes [s].
@@ -280,7 +282,7 @@ def _duration(seconds: float) -> Duration:
     return Duration(sec=int(sec), nanosec=int(nanosec))
 
 
-class ShaperNode(Node):
+class ShaperNode(TableNode):
     """The ``shaper`` node (see the module docstring for its interface).
 
     Spin the node and its :attr:`stream_node` in two executors on two threads, as
@@ -310,8 +312,7 @@ class ShaperNode(Node):
     """
 
     def __init__(self, *, clock: Callable[[], float] = time.monotonic, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
-        declare_params(self, SHAPER_PARAMS)
+        super().__init__(NODE_NAME, SHAPER_PARAMS, **kwargs)
         self._config = read_config(self, SHAPER_PARAMS, ShaperConfig)
         self._planner = make_planner(self._config)
         self._pending = None  # (config, planner) validated, waiting for rclpy to store it
@@ -431,23 +432,9 @@ class ShaperNode(Node):
             f'command_length {self._planner.command_length:.4f} s')
         self.publish_status()
 
-    # rclpy refuses some changes itself (read-only, out of range) before the callbacks
-    # run; these two overrides see every refusal, whatever refused it, to report it.
-    def set_parameters(self, parameter_list):
-        """Set parameters one by one (rclpy's), logging and reporting each refusal."""
-        results = super().set_parameters(parameter_list)
-        for param, result in zip(parameter_list, results, strict=True):
-            if not result.successful:
-                self._reject(f'parameter {param.name} not changed: {result.reason}')
-        return results
-
-    def set_parameters_atomically(self, parameter_list):
-        """Set parameters all or none (rclpy's, used by the service), reporting a refusal."""
-        result = super().set_parameters_atomically(parameter_list)
-        if not result.successful:
-            names = ', '.join(p.name for p in parameter_list)
-            self._reject(f'parameters {names} not changed: {result.reason}')
-        return result
+    def parameter_refused(self, reason: str) -> None:
+        """Log a refused parameter change, and report it in the status."""
+        self._reject(reason)
 
     def destroy_node(self) -> None:
         """Destroy the node and its stream node."""
