@@ -359,6 +359,9 @@ def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
     So ``-p`` overrides a file unless the file has a section ``/**`` ahead of the node's
     own section, and a file given after ``-p`` overrides it: both as rcl does.
 
+    Params files of which none has a section for the node are an error (rcl would
+    start the node without their values).
+
     Returns
     -------
     (dict, list)
@@ -367,15 +370,17 @@ def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
     Raises
     ------
     ConfigError
-        For an unreadable file or a malformed override.
+        For an unreadable file, files without a section for the node, or a malformed
+        override.
 
     """
     tokens = list(_ros_tokens(argv))
     fqn = node_fqn(node_name, [a for kind, args in tokens if kind == 'ros' for a in args])
-    sections = {}
+    sections, file_keys = {}, set()
     for kind, args in tokens:
         if kind == 'file':
             for key, params in read_params_file(args[0]).items():
+                file_keys.add(key)
                 sections.setdefault(key, {}).update(params)
         elif kind == 'param':
             name, _, text = args[0].partition(':=')
@@ -384,8 +389,11 @@ def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
             except yaml.YAMLError as exc:
                 raise ConfigError(name, f'cannot parse value {text!r}: {exc}') from None
             sections.setdefault('/**', {})[name] = value
-    return _values_for(sections, fqn), [a for kind, args in tokens if kind == 'plain'
-                                        for a in args]
+    files = [args[0] for kind, args in tokens if kind == 'file']
+    if files and not any(node_matches(key, fqn) for key in file_keys):
+        raise ConfigError('--params-file', f"no section for {fqn} in {', '.join(files)} "
+                          f"(its sections: {', '.join(sorted(file_keys))})")
+    return _values_for(sections, fqn), arguments_outside_ros(argv)
 
 
 def node_fqn(node_name: str, ros_args=()) -> str:
@@ -435,6 +443,11 @@ def _values_for(sections: dict, fqn: str) -> dict:
         if node_matches(key, fqn):
             values.update(params)
     return values
+
+
+def arguments_outside_ros(argv) -> list:
+    """Return the arguments of argv outside ``--ros-args ... [--]`` (the program's own)."""
+    return [a for kind, args in _ros_tokens(argv) if kind == 'plain' for a in args]
 
 
 def ros_args_without_parameters(argv) -> list:

@@ -8,6 +8,7 @@ than against hand-written expectations, so that what ``design`` computes is what
 
 import json
 import os
+import subprocess
 
 import installed
 import numpy as np
@@ -262,3 +263,36 @@ def test_a_dump_loads_back_into_both_nodes_and_design(
                         str(tmp_path / 'shaper.yaml')]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary['command_length'] == shaper.planner.command_length
+
+
+# -- the executables: --help, and a file without the node's section ---------------------
+
+@pytest.mark.parametrize('exe, table, topics', [
+    ('shaper_node', SHAPER_PARAMS, ('goal', 'setpoint', 'status')),
+    ('plant_node', PLANT_PARAMS, ('setpoint', 'joint_states'))])
+def test_help_lists_parameters_and_topics(exe, table, topics):
+    proc = subprocess.run([installed.executable(exe), '--help'], env=installed.env(),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stderr == '', proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith(f'usage: {exe} ')
+    for param in table:  # name, type, default (or required) and the units of the table
+        row = next(line.split() for line in lines if line.split()[:1] == [param.name])
+        assert row[1] == param.kind and param.description.split()[0] in row
+        assert row[2] == ('required' if param.default is None else
+                          str(param.default).lower().replace("'", ''))
+    for topic in topics:
+        assert any(line.split()[:1] == [topic] for line in lines), topic
+
+
+@pytest.mark.parametrize('exe, config, fqn', [
+    ('plant_node', 'sloshing_container.yaml', '/plant'),  # shaper only
+    ('shaper_node', 'quintuple_pendulum.yaml', '/crane1/other')])
+def test_a_params_file_without_the_nodes_section_is_one_error_line(exe, config, fqn):
+    extra = ['-r', '__ns:=/crane1', '-r', '__node:=other'] if fqn != '/plant' else []
+    proc = subprocess.run(
+        [installed.executable(exe), '--ros-args', '--params-file',
+         os.path.join(installed.CONFIG, config), *extra],
+        env=installed.env(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.count('\n') == 1, proc.stderr
+    assert f'no section for {fqn} in ' in proc.stderr and '(its sections: /**/' in proc.stderr

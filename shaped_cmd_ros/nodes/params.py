@@ -49,6 +49,7 @@ from ..config import (
     REQUIRED,
     ConfigError,
     Param,
+    arguments_outside_ros,
     check_names,
     check_value,
     convert_value,
@@ -367,3 +368,67 @@ class TableNode(Node):
             return response
 
         return guarded
+
+
+
+def asks_for_help(argv) -> bool:
+    """Return True if the arguments outside ``--ros-args`` include ``-h`` or ``--help``."""
+    return any(a in ('-h', '--help') for a in arguments_outside_ros(argv))
+
+
+class Topic(NamedTuple):
+    """One topic of a node, for :func:`usage`: relative name, type, role and meaning."""
+
+    name: str
+    type: str
+    role: str
+    meaning: str
+
+
+def _default(value) -> str:
+    if value is REQUIRED:
+        return 'required'
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_default(v) for v in value) + ']'
+    return str(value)
+
+
+def usage(prog: str, summary: str, node_name: str, table: Iterable[Param],
+          topics: Iterable[Topic]) -> str:
+    """Return the ``--help`` text of a node: how to run it, its parameters and topics.
+
+    Parameters
+    ----------
+    prog : str
+        The executable (``shaper_node``).
+    summary : str
+        What the node does, one line.
+    node_name : str
+        The node's name, for the params-file section.
+    table : iterable of Param
+        Its parameters: name, type, default, description with units, range, read only.
+    topics : iterable of Topic
+        Its topics.
+
+    """
+    table, topics = tuple(table), tuple(topics)
+    lines = [f'usage: {prog} [--ros-args [--params-file FILE] [-p NAME:=VALUE] '
+             '[-r __ns:=/NAMESPACE] ...]', '', summary, '',
+             f'parameters (a params file keys its section /**/{node_name}; -p overrides '
+             'a value):']
+    width = max(len(p.name) for p in table)
+    for p in table:
+        notes = [p.description] + ([rule(p)] if p.kind == 'double' and rule(p) else []) \
+            + (['read only'] if p.read_only else [])
+        lines.append(f'  {p.name:{width}}  {p.kind:8}  {_default(p.default):10}  '
+                     + '; '.join(notes))
+    lines += ['', 'topics (relative: namespaces and remaps apply):']
+    width = max(len(t.name) for t in topics)
+    kind = max(len(t.type) for t in topics)
+    lines += [f'  {t.name:{width}}  {t.type:{kind}}  {t.role:10}  {t.meaning}'
+              for t in topics]
+    lines += ['', 'A bad parameter gives one error line and exit code 2; SIGINT and SIGTERM '
+              'end the node with exit code 0.']
+    return '\n'.join(lines)

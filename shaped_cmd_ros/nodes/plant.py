@@ -53,9 +53,16 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..config import PLANT_PARAMS, ConfigError, PlantConfig, parse_ros_args
 from ..plant.pendulum import Pendulum, make_state, step_rk4
-from .params import TableNode, read_config
+from .params import TableNode, Topic, asks_for_help, read_config, usage
 
 NODE_NAME = 'plant'
+SUMMARY = 'The simulated plant: a nonlinear multiple pendulum hanging from a trolley.'
+TOPICS = (
+    Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'subscribed',
+          'accelerations[0] [m/s^2], held until the next one (0 after a timeout)'),
+    Topic('joint_states', 'sensor_msgs/msg/JointState', 'published',
+          'trolley [m], theta_1..N [rad], velocities, after every step at rate'),
+)
 
 #: Longest gap between valid setpoints [s] before the input drops to zero: 50 periods of
 #: the default 500 Hz shaper, and still short against the slowest pendulum period (1.3 s
@@ -243,6 +250,9 @@ def _error(message: str) -> int:
 def main(args=None) -> int:
     """Run the node until SIGINT or SIGTERM; return the exit code (2 for bad parameters)."""
     argv = sys.argv if args is None else args
+    if asks_for_help(argv[1:]):
+        print(usage('plant_node', SUMMARY, NODE_NAME, PLANT_PARAMS, TOPICS))
+        return 0
     with stop_on_signals() as stop:
         try:
             # Read the parameter files first: a missing or malformed one then gives one

@@ -87,9 +87,17 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig, parse_ros_args
 from ..design import DesignError, make_planner
 from ..move import Move
-from .params import TableNode, read_config, validate_changes
+from .params import TableNode, Topic, asks_for_help, read_config, usage, validate_changes
 
 NODE_NAME = 'shaper'
+SUMMARY = 'Turns goal positions into shaped setpoints, streamed at sample_rate.'
+TOPICS = (
+    Topic('goal', 'std_msgs/msg/Float64', 'subscribed', 'absolute target position [m]'),
+    Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'published',
+          'p [m], v [m/s], a [m/s^2], time_from_start, at sample_rate (at rest too)'),
+    Topic('status', 'diagnostic_msgs/msg/DiagnosticStatus', 'published',
+          'state, method, command_length, move_time, goal, last_rejection, ...'),
+)
 #: Period of the status published when nothing changes [s].
 STATUS_PERIOD = 1.0
 #: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
@@ -526,6 +534,9 @@ def _run() -> int:
 def main(args=None) -> int:
     """Run the node until SIGINT or SIGTERM; return the exit code (2 for bad parameters)."""
     argv = sys.argv if args is None else args
+    if asks_for_help(argv[1:]):
+        print(usage('shaper_node', SUMMARY, NODE_NAME, SHAPER_PARAMS, TOPICS))
+        return 0
     try:
         # Read the parameter files first: a missing or malformed one then gives one
         # clear line instead of rcl's own "Failed to parse global arguments" as well.
