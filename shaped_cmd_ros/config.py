@@ -385,9 +385,12 @@ def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
         elif kind == 'param':
             name, _, text = args[0].partition(':=')
             try:
-                value = yaml.safe_load(text)
+                value = parse_value(text)
             except yaml.YAMLError as exc:
-                raise ConfigError(name, f'cannot parse value {text!r}: {exc}') from None
+                where = ' '.join(str(exc).split())
+                raise ConfigError(name, f'cannot parse value {text!r}: {where}') from None
+            if value is None:
+                raise ConfigError(name, 'no value after :=')
             sections.setdefault('/**', {})[name] = value
     files = [args[0] for kind, args in tokens if kind == 'file']
     if files and not any(node_matches(key, fqn) for key in file_keys):
@@ -455,6 +458,104 @@ def ros_args_without_parameters(argv) -> list:
     return [a for kind, args in _ros_tokens(argv) if kind == 'ros' for a in args]
 
 
+_RCL_TRUE = frozenset('Y y yes Yes YES true True TRUE on On ON'.split())
+_RCL_FALSE = frozenset('N n no No NO false False FALSE off Off OFF'.split())
+_RCL_SPECIAL = {'.nan': math.nan, '.NaN': math.nan, '.NAN': math.nan,
+                **{f'{sign}{inf}': (-math.inf if sign == '-' else math.inf)
+                   for sign in ('', '+', '-') for inf in ('.inf', '.Inf', '.INF')}}
+# C's strtol with base 0 (0x hexadecimal, a leading 0 octal) and strtod (decimal or
+# hexadecimal mantissa, inf, infinity, nan(...)), whole string: what rcl tries, in order.
+_C_INTEGER = re.compile(r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
+_C_DECIMAL = re.compile(r'[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?')
+_C_HEXADECIMAL = re.compile(r'[+-]?0[xX]([0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)'
+                            r'([pP][+-]?\d+)?')
+_C_INF_NAN = re.compile(r'([+-]?)(inf|infinity|nan(\([0-9A-Za-z_]*\))?)', re.IGNORECASE)
+_INT64 = 2 ** 63
+
+
+def rcl_scalar(text: str):
+    """Return an unquoted YAML scalar as rcl types a parameter value.
+
+    rcl does not use YAML's types: ``Y``, ``yes``, ``on``, ``true`` (each also
+    capitalised or upper case) are true, their ``N``/``no``/``off``/``false`` false; then
+    an int64 if C's ``strtol`` (base 0: ``0x1F`` hexadecimal, ``017`` octal) reads the
+    whole text; then a double if ``.nan``, ``.inf`` (signed) or C's ``strtod`` reads it
+    whole and in range (``1e-6``, ``5.``, ``0x1p-3``, ``inf``; an overflow or a
+    subnormal result, such as ``1e400`` or ``1e-310``, sets ERANGE: not a number); else
+    the text is a string (``1_000``, ``null`` and ``~`` included).
+    """
+    if text in _RCL_TRUE or text in _RCL_FALSE:
+        return text in _RCL_TRUE
+    match = _C_INTEGER.fullmatch(text)
+    if match:
+        digits = match.group(2)
+        base = 16 if digits[:2] in ('0x', '0X') else 8 if digits[0] == '0' else 10
+        value = int(digits, base) * (-1 if match.group(1) == '-' else 1)
+        if -_INT64 <= value < _INT64:
+            return value
+    if text in _RCL_SPECIAL:
+        return _RCL_SPECIAL[text]
+    special = _C_INF_NAN.fullmatch(text)
+    if special:
+        value = math.nan if special.group(2)[:3].lower() == 'nan' else math.inf
+        return -value if special.group(1) == '-' else value
+    decimal, hexadecimal = _C_DECIMAL.fullmatch(text), _C_HEXADECIMAL.fullmatch(text)
+    if decimal or hexadecimal:
+        value = float(text) if decimal else float.fromhex(text)
+        mantissa = (decimal or hexadecimal).group(1)
+        # strtod's ERANGE: overflow to infinity, or underflow to a subnormal or to zero.
+        underflow = abs(value) < 2.2250738585072014e-308 and \
+            any(c not in '0.' for c in mantissa)
+        if math.isfinite(value) and not underflow:
+            return value
+    return text
+
+
+class _RclLoader(yaml.SafeLoader):
+    """A YAML loader that types scalars as rcl does (:func:`rcl_scalar`).
+
+    None of YAML 1.1's own typing (``1:30`` is not 90, ``1_000`` not 1000, ``null`` not
+    None); quoted scalars are strings; a list must hold values of one type, as rcl
+    requires.
+    """
+
+
+_RclLoader.yaml_implicit_resolvers = {}  # every untagged scalar reaches _rcl_scalar
+
+
+def _rcl_scalar(loader, node):
+    if node.style in ("'", '"'):
+        return node.value
+    return None if node.value == '' else rcl_scalar(node.value)
+
+
+def _rcl_sequence(loader, node):
+    values = loader.construct_sequence(node, deep=True)
+    kinds = {bool if isinstance(v, bool) else int if isinstance(v, int) else type(v)
+             for v in values}
+    if len(kinds) > 1 or kinds & {list, dict, type(None)}:
+        raise yaml.constructor.ConstructorError(
+            None, None, f'a list must hold values of one type (rcl), got {values!r}',
+            node.start_mark)
+    return values
+
+
+_RclLoader.add_constructor('tag:yaml.org,2002:str', _rcl_scalar)
+_RclLoader.add_constructor('tag:yaml.org,2002:seq', _rcl_sequence)
+
+
+def parse_value(text: str):
+    """Return the value of ``-p name:=text`` as rcl reads it (see :func:`rcl_scalar`).
+
+    Raises
+    ------
+    yaml.YAMLError
+        For text that is not YAML, or a list of mixed types.
+
+    """
+    return yaml.load(text, Loader=_RclLoader)
+
+
 def read_params_file(path: str) -> dict:
     """Return ``{section key: {name: value}}`` of a ROS 2 params file, in file order.
 
@@ -472,7 +573,7 @@ def read_params_file(path: str) -> dict:
     """
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f) or {}
+            data = yaml.load(f, Loader=_RclLoader) or {}
     except OSError as exc:
         raise ConfigError('--params-file', f'cannot read {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
@@ -495,7 +596,11 @@ def _add_sections(sections: dict, path: str, key: str, section) -> None:
         raise ConfigError('--params-file', f'{path}: section {key!r} has no ros__parameters')
     for sub, value in section.items():
         if sub == 'ros__parameters':
-            sections.setdefault(key, {}).update(_flatten(value or {}))
+            params = _flatten(value or {})
+            empty = [name for name, v in params.items() if v is None]
+            if empty:
+                raise ConfigError(empty[0], f'no value in {path}')
+            sections.setdefault(key, {}).update(params)
         else:
             _add_sections(sections, path, f'{key}/{sub}', value)
 

@@ -7,6 +7,7 @@ than against hand-written expectations, so that what ``design`` computes is what
 """
 
 import json
+import math
 import os
 import subprocess
 
@@ -296,3 +297,80 @@ def test_a_params_file_without_the_nodes_section_is_one_error_line(exe, config, 
         env=installed.env(), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count('\n') == 1, proc.stderr
     assert f'no section for {fqn} in ' in proc.stderr and '(its sections: /**/' in proc.stderr
+
+
+# -- values: rcl's types, not YAML's ----------------------------------------------------
+
+SCALARS = ['1e-6', '-2.5E+3', '5.', '.5', '08', '010', '0x1F', '-0x10', '+12', '0x1p-3',
+           '1e400', '1e-310', '4.9e-324', '0e999', '9223372036854775807',
+           '9223372036854775808', 'inf', '-Infinity', 'nan(12)', '.nan', '-.Inf', '+.INF',
+           'y', 'N', 'yes', 'Off', 'TRUE', 'null', '~', '1_000', '1:30', '0o17', '0x',
+           '"1.5"', "'2'", 'fast', '[1, 2]', '[1.5, 2.5]', '[]', '[true, false]', '[a, b]']
+
+
+def rcl_values(texts, as_file, tmp_path):
+    """Return what rclpy gives parameters p0, p1, ... set to ``texts`` (-p or a file)."""
+    if as_file:
+        path = tmp_path / 'values.yaml'
+        path.write_text(section('/**', **{f'p{i}': t for i, t in enumerate(texts)}))
+        args = ['--params-file', str(path)]
+    else:
+        args = [a for i, t in enumerate(texts) for a in ('-p', f'p{i}:={t}')]
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['test', '--ros-args', *args])
+    try:
+        node = Node('values', context=context)
+        values = [node.declare_parameter(f'p{i}', None, DYNAMIC).value
+                  for i in range(len(texts))]
+        node.destroy_node()
+        return [[] if v is None else v for v in values]  # rcl: [] has no type, so unset
+    finally:
+        context.try_shutdown()
+
+
+def same_value(a, b):
+    """Return True for the same type and value (nan equal to nan)."""
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(map(same_value, a, b))
+    if type(a) is not type(b):
+        return False
+    return a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
+
+
+@pytest.mark.parametrize('as_file', [False, True], ids=['-p', 'file'])
+def test_values_are_typed_as_rcl_types_them(tmp_path, as_file):
+    if as_file:
+        path = tmp_path / 'ours.yaml'
+        path.write_text(section('/**', **{f'p{i}': t for i, t in enumerate(SCALARS)}))
+        ours = load_params_file(str(path), 'values')
+        ours = [ours[f'p{i}'] for i in range(len(SCALARS))]
+    else:
+        values = parse_ros_args(['--ros-args'] + [a for i, t in enumerate(SCALARS)
+                                                  for a in ('-p', f'p{i}:={t}')], 'x')[0]
+        ours = [values[f'p{i}'] for i in range(len(SCALARS))]
+    for text, mine, theirs in zip(SCALARS, ours, rcl_values(SCALARS, as_file, tmp_path),
+                                  strict=True):
+        assert same_value(mine, theirs), (text, mine, theirs)
+
+
+def plain_scalar(text):
+    """Return True if YAML reads ``text`` as one plain scalar, the text itself."""
+    try:
+        node = yaml.compose(text)
+    except yaml.YAMLError:
+        return False
+    return isinstance(node, yaml.ScalarNode) and node.style is None and node.value == text
+
+
+NUMBERISH = st.text(alphabet='0123456789.+-eExXpPinfatyINFAY_', min_size=1, max_size=9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(NUMBERISH.filter(plain_scalar) | st.floats().map(repr)
+                | st.integers(-2 ** 64, 2 ** 64).map(str), min_size=1, max_size=20))
+def test_any_number_is_read_as_rcl_reads_it(tmp_path_factory, texts):
+    values = parse_ros_args(['--ros-args'] + [a for i, t in enumerate(texts)
+                                              for a in ('-p', f'p{i}:={t}')], 'x')[0]
+    theirs = rcl_values(texts, False, tmp_path_factory.mktemp('numbers'))
+    for i, text in enumerate(texts):
+        assert same_value(values[f'p{i}'], theirs[i]), (text, values[f'p{i}'], theirs[i])
