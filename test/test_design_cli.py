@@ -93,3 +93,50 @@ def test_installed_executable(tmp_path):
                           env=env, capture_output=True, text=True, timeout=60)
     assert good.returncode == 0, good.stderr
     assert json.loads(good.stdout)['command_length'] == pytest.approx(1.0931, abs=1e-4)
+
+
+def test_numbers_are_read_as_rcl_reads_them(capsys):
+    """1e-6 is a double for rcl (YAML 1.1 would read a string): a design error, no type's."""
+    code, out, _ = run(capsys, '--json', '--ros-args', '--params-file', QUINTUPLE,
+                       '-p', 'max_velocity:=3e-1')
+    assert code == 0 and json.loads(out)['cruise_velocity'] == pytest.approx(0.3, rel=1e-12)
+    code, _, err = run(capsys, '--ros-args', '--params-file', QUINTUPLE,
+                       '-p', 'command_length:=1e-6')
+    assert code == 2 and 'command_length 1e-06 s' in err and 'number' not in err
+
+
+def test_the_installed_executable_runs_without_the_setup_script():
+    """Without ``source install/setup.bash`` (no PYTHONPATH, no AMENT_PREFIX_PATH)."""
+    env = {'PATH': os.environ['PATH'], 'HOME': os.environ.get('HOME', '/')}
+    proc = subprocess.run([installed.executable('design'), '--json', '--ros-args',
+                           '--params-file', QUINTUPLE], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['command_length'] == pytest.approx(1.0931, abs=1e-4)
+
+
+@pytest.mark.parametrize('option, name', [('--csv', 'x.csv'), ('--plot', 'x.png')])
+def test_an_unwritable_output_is_one_error_line(capsys, option, name):
+    path = f'/nonexistent/dir/{name}'
+    code, _, err = run(capsys, option, path, '--ros-args', '--params-file', QUINTUPLE)
+    assert code == 2
+    assert err == f'design: error: cannot write {path}: No such file or directory\n'
+
+
+def test_a_closed_pipe_ends_design_quietly():
+    """``design --csv - | head -3``: no traceback, no message, the exit code of SIGPIPE."""
+    proc = subprocess.Popen([installed.executable('design'), '--csv', '-', '--ros-args',
+                             '--params-file', QUINTUPLE], env=installed.env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    head = [proc.stdout.readline() for _ in range(3)]
+    proc.stdout.close()  # as head does after its lines
+    err = proc.stderr.read()
+    proc.wait(timeout=60)
+    assert head[0] == 't,position,velocity,acceleration\n' and len(head[2].split(',')) == 4
+    assert proc.returncode == design.BROKEN_PIPE == 141 and err == '', err
+
+
+def test_refused_goals_print_every_digit(capsys):
+    code, _, err = run(capsys, '--goal', '5.0000001', '--ros-args', '--params-file',
+                       QUINTUPLE, '-p', 'position_limits:=[-5.0, 5.0]')
+    assert code == 2 and '5.0000001 m is outside position_limits [-5.0, 5.0]' in err

@@ -643,3 +643,12 @@ def test_unknown_names_are_refused_only_where_they_apply_to_the_node(tmp_path):
             assert "parameter 'comand_length': unknown parameter" in err
         else:
             assert proc.returncode == 0, err
+
+
+def test_a_refused_goal_is_told_with_every_digit(shaper, wait_until):
+    node, probe = shaper(position_limits=[-5.0, 5.0])
+    probe.send(5.0000001)  # %g would print 5, inside the limits
+    wait_until(lambda: probe.warnings('refused'), 10.0, 'the refusal')
+    assert probe.warnings() == ['goal 5.0000001 m refused: outside position_limits '
+                                '[-5.0, 5.0]']
+    assert node.last_rejection == probe.warnings()[0]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 
 import numpy as np
@@ -88,9 +89,9 @@ def run(argv) -> int:
     cfg = ShaperConfig.from_values(values)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
     if not np.isfinite(goal):
-        raise ConfigError('--goal', f'must be finite, got {goal}')
+        raise ConfigError('--goal', f'must be finite, got {goal!r}')
     if not cfg.within_limits(goal):
-        raise ConfigError('--goal', f'{goal:g} m is outside position_limits '
+        raise ConfigError('--goal', f'{goal!r} m is outside position_limits '
                           f'{list(cfg.position_limits)}')
     if args.compare:
         rows = _compare(cfg, goal)
@@ -120,13 +121,32 @@ def run(argv) -> int:
     return 0
 
 
+#: Exit code when the reader of stdout has gone (``design --csv - | head``): that of a
+#: tool that SIGPIPE ended, 128 + 13, which a shell only shows with ``set -o pipefail``.
+BROKEN_PIPE = 141
+
+
 def main(argv=None) -> int:
-    """Entry point: one clear error line and exit code 2 for bad input, no traceback."""
+    """Entry point: one clear error line and exit code 2 for bad input, no traceback.
+
+    A file that cannot be written (``--csv``, ``--plot``) is bad input too. When stdout's
+    reader goes away (``--csv - | head -3``) the tool ends quietly, as Unix tools do, with
+    :data:`BROKEN_PIPE`.
+    """
     argv = sys.argv[1:] if argv is None else argv
     try:
         return run(argv)
     except (ConfigError, DesignError) as exc:
         print(f'design: error: {exc}', file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        # Python would report the failed flush of stdout at exit: point it at /dev/null.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return BROKEN_PIPE
+    except OSError as exc:
+        print(f'design: error: cannot write {exc.filename}: {exc.strerror}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

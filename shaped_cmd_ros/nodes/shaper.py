@@ -387,17 +387,17 @@ class ShaperNode(TableNode):
             self._reject(f'goal {goal} refused: not a finite position')
             return
         if not cfg.within_limits(goal):
-            self._reject(f'goal {goal:g} m refused: outside position_limits '
+            self._reject(f'goal {goal!r} m refused: outside position_limits '
                          f'{list(cfg.position_limits)}')
             return
         was_moving = self.stream.moving
         try:
             move = self.stream.go(goal, self._planner, cfg.position_limits)
         except (GoalRejected, DesignError) as exc:
-            self._reject(f'goal {goal:g} m refused: {exc}')
+            self._reject(f'goal {goal!r} m refused: {exc}')
             return
         except (ValueError, ArithmeticError) as exc:  # a planner failure must not stop us
-            self._reject(f'goal {goal:g} m refused: planning failed: {exc}')
+            self._reject(f'goal {goal!r} m refused: planning failed: {exc}')
             return
         if move is None:
             return
@@ -421,7 +421,7 @@ class ShaperNode(TableNode):
             low, high = self.stream.extent()
             if not (cfg.within_limits(low) and cfg.within_limits(high)):
                 raise ConfigError('position_limits', f'the motion in progress spans '
-                                  f'[{low:g}, {high:g}] m, outside {list(cfg.position_limits)}')
+                                  f'[{low!r}, {high!r}] m, outside {list(cfg.position_limits)}')
         return cfg, make_planner(cfg)
 
     def _on_set_parameters(self, changes):
