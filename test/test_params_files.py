@@ -286,6 +286,14 @@ def test_help_lists_parameters_and_topics(exe, table, topics):
         assert any(line.split()[:1] == [topic] for line in lines), topic
 
 
+@pytest.mark.parametrize('exe', ['shaper_node', 'plant_node'])
+def test_a_malformed_override_is_one_error_line(exe):
+    proc = subprocess.run([installed.executable(exe), '--ros-args', '-p', 'rate'],
+                          env=installed.env(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == f"{exe}: error: parameter '-p': expected name:=value\n"
+
+
 @pytest.mark.parametrize('exe, config, fqn', [
     ('plant_node', 'sloshing_container.yaml', '/plant'),  # shaper only
     ('shaper_node', 'quintuple_pendulum.yaml', '/crane1/other')])

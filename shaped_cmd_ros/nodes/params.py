@@ -372,8 +372,14 @@ class TableNode(Node):
 
 
 def asks_for_help(argv) -> bool:
-    """Return True if the arguments outside ``--ros-args`` include ``-h`` or ``--help``."""
-    return any(a in ('-h', '--help') for a in arguments_outside_ros(argv))
+    """Return True if the arguments outside ``--ros-args`` include ``-h`` or ``--help``.
+
+    Malformed ROS arguments are no request for help: reading them reports them.
+    """
+    try:
+        return any(a in ('-h', '--help') for a in arguments_outside_ros(argv))
+    except ConfigError:
+        return False
 
 
 class Topic(NamedTuple):
