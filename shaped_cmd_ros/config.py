@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 import yaml
 
@@ -38,7 +40,8 @@ class Param:
     """One declared parameter.
 
     ``kind`` is one of ``double``, ``double[]``, ``int[]``, ``string``, ``bool``; ``low``
-    and ``high`` bound a double (inclusive) for the ROS descriptor and the checks.
+    and ``high`` bound a double (inclusive), ``above`` from below (exclusive: the value
+    must be greater), for the checks and the ROS descriptor (see :func:`rule`).
     """
 
     name: str
@@ -48,6 +51,7 @@ class Param:
     low: float | None = None
     high: float | None = None
     read_only: bool = False
+    above: float | None = None
 
 
 DRIVES = ('ideal', 'servo')
@@ -59,8 +63,8 @@ SHAPER_PARAMS = (
     Param('natural_frequencies', 'double[]', REQUIRED, 'modes to cancel [rad/s]'),
     Param('damping_ratios', 'double[]', [0.0],
           'damping ratio of each mode, or one for all [-], 0 <= zeta < 1'),
-    Param('max_acceleration', 'double', REQUIRED, 'acceleration limit [m/s^2]', 0.0, math.inf),
-    Param('max_velocity', 'double', REQUIRED, 'velocity limit [m/s]', 0.0, math.inf),
+    Param('max_acceleration', 'double', REQUIRED, 'acceleration limit [m/s^2]', above=0.0),
+    Param('max_velocity', 'double', REQUIRED, 'velocity limit [m/s]', above=0.0),
     Param('max_jerk', 'double', 0.0, 'jerk limit of the ruckig method [m/s^3], 0: unlimited',
           0.0, math.inf),
     Param('command_length', 'double', 0.0,
@@ -74,7 +78,7 @@ SHAPER_PARAMS = (
           'relative band over which every mode may be off (0.15 = +-15 %), 0: none', 0.0, 0.9),
     Param('residual_tolerance', 'double', 0.05,
           'allowed residual of every mode over that of an unshaped velocity step [-]',
-          0.0, 1.0),
+          high=1.0, above=0.0),
     Param('initial_position', 'double', 0.0, 'position at start-up [m]', read_only=True),
     Param('position_limits', 'double[]', [], '[min, max] goal positions [m], []: none'),
 )
@@ -82,7 +86,7 @@ SHAPER_PARAMS = (
 PLANT_PARAMS = (
     Param('masses', 'double[]', REQUIRED, 'point masses, top to bottom [kg]', read_only=True),
     Param('lengths', 'double[]', REQUIRED, 'cable lengths, top to bottom [m]', read_only=True),
-    Param('gravity', 'double', 9.81, 'gravitational acceleration [m/s^2]', 0.0, math.inf,
+    Param('gravity', 'double', 9.81, 'gravitational acceleration [m/s^2]', above=0.0,
           read_only=True),
     Param('joint_damping', 'double[]', [0.0],
           'viscous damping at each joint, or one for all [N m s/rad]', read_only=True),
@@ -106,19 +110,51 @@ PLANT_PARAMS = (
 
 
 def check_value(param: Param, value):
-    """Return ``value`` converted to the parameter's type, or raise :class:`ConfigError`.
+    """Return ``value`` converted to the parameter's type and checked against its range.
+
+    Raises
+    ------
+    ConfigError
+        A missing value, a value of another type (see :func:`convert_value`), or a
+        double outside the parameter's range.
+
+    """
+    if value is None:
+        raise ConfigError(param.name, 'is required (no default)')
+    value = convert_value(param, value)
+    if param.kind == 'double' and not _within(param, value):
+        raise ConfigError(param.name, f'must be {rule(param)}, got {value!r}')
+    return value
+
+
+def _within(param: Param, value: float) -> bool:
+    return ((param.low is None or value >= param.low)
+            and (param.high is None or value <= param.high)
+            and (param.above is None or value > param.above))
+
+
+def rule(param: Param) -> str:
+    """Return the range of a double as text: ``in [0, 0.9]``, ``> 0``, ``> 0 and <= 1``.
+
+    An empty string for a parameter without one.
+    """
+    low, high, above = param.low, param.high, param.above
+    if low is not None and high is not None:
+        return f'in [{low:g}, {high:g}]'
+    parts = [f'> {above:g}' if above is not None else '',
+             f'>= {low:g}' if low is not None else '', f'<= {high:g}' if high is not None else '']
+    return ' and '.join(p for p in parts if p)
+
+
+def convert_value(param: Param, value):
+    """Return ``value`` as the parameter's type, or raise :class:`ConfigError`.
 
     Integers are accepted for doubles (YAML writes 1 for 1.0); booleans are not numbers.
+    Lists become tuples.
     """
     name, kind = param.name, param.kind
-    if value is None:
-        raise ConfigError(name, 'is required (no default)')
     if kind == 'double':
-        value = _number(name, value)
-        if param.low is not None and value < param.low or \
-                param.high is not None and value > param.high:
-            raise ConfigError(name, f'must be in [{param.low:g}, {param.high:g}], got {value:g}')
-        return value
+        return _number(name, value)
     if kind == 'string':
         if not isinstance(value, str):
             raise ConfigError(name, f'expected a string, got {value!r}')
@@ -143,7 +179,7 @@ def _number(name, value) -> float:
         raise ConfigError(name, f'expected a number, got {value!r}')
     value = float(value)
     if not math.isfinite(value):
-        raise ConfigError(name, f'must be finite, got {value}')
+        raise ConfigError(name, f'must be finite, got {value!r}')
     return value
 
 
@@ -157,12 +193,35 @@ def _ignored_options(values: dict) -> set:
     return {name for name in OPTIONS - taken if values[name] != _DEFAULTS[name]}
 
 
-def _checked(params, values: dict) -> dict:
+#: ROS's own parameters, which rclpy declares on every node (``ros2 param dump`` lists
+#: them): the tools take them and ignore them.
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def is_ros_parameter(name: str) -> bool:
+    """Return True for a parameter that ROS itself declares (or reads: QoS overrides)."""
+    return name in ROS_PARAMETERS or name.startswith('qos_overrides.')
+
+
+def check_names(params, names) -> None:
+    """Raise :class:`ConfigError` for the first name unknown to the table ``params``.
+
+    ROS's own parameters (:func:`is_ros_parameter`) are known to every table.
+    """
     known = {p.name for p in params}
-    unknown = sorted(set(values) - known)
+    unknown = sorted(n for n in set(names) - known if not is_ros_parameter(n))
     if unknown:
-        raise ConfigError(unknown[0], 'unknown parameter; expected one of '
-                          + ', '.join(sorted(known)))
+        raise unknown_parameter(params, unknown[0])
+
+
+def unknown_parameter(params, name: str) -> ConfigError:
+    """Return the error for ``name``, unknown to the table ``params``: it lists them."""
+    return ConfigError(name, 'unknown parameter; expected one of '
+                       + ', '.join(sorted(p.name for p in params)))
+
+
+def _checked(params, values: dict) -> dict:
+    check_names(params, values)
     return {p.name: check_value(p, values.get(p.name, p.default)) for p in params}
 
 
@@ -205,11 +264,6 @@ class ShaperConfig:
             raise ConfigError(ignored[0], f"is not used by method {v['method']!r}, only by "
                               f"{', '.join(taking(ignored[0]))}: leave it at its default "
                               f'{_DEFAULTS[ignored[0]]!r} or choose one of those')
-        for name in ('max_acceleration', 'max_velocity'):
-            if v[name] <= 0.0:
-                raise ConfigError(name, f'must be > 0, got {v[name]:g}')
-        if v['residual_tolerance'] <= 0.0:
-            raise ConfigError('residual_tolerance', 'must be > 0')
         cfg = cls(**v)
         try:
             modes = cfg.modes
@@ -305,8 +359,6 @@ class PlantConfig:
         for name in ('masses', 'lengths'):
             if any(x <= 0.0 for x in getattr(cfg, name)):
                 raise ConfigError(name, 'must be > 0')
-        if cfg.gravity <= 0.0:
-            raise ConfigError('gravity', 'must be > 0')
         if len(cfg.joint_damping) not in (1, len(cfg.masses)):
             raise ConfigError('joint_damping', f'expected 1 or {len(cfg.masses)} values')
         if any(c < 0.0 for c in cfg.joint_damping):
@@ -365,8 +417,20 @@ def _ros_tokens(argv):
 def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
     """Read ``--ros-args --params-file FILE -p name:=value`` as ``ros2 run`` passes them.
 
-    Files apply in order, then ``-p`` overrides, as rcl does; in a file, the sections
-    ``/**``, ``node_name`` and any ``.../node_name`` apply. Values of ``-p`` are YAML.
+    The values are the ones rcl gives the node ``node_name``, renamed and moved by
+    ``-r __node:=NAME`` and ``-r __ns:=/NAMESPACE`` as rcl does:
+
+    * every file and every ``-p`` adds to one ordered list of sections, in command-line
+      order: a file's section that was seen before keeps its place (its values updated),
+      a new one goes last; ``-p name:=value`` belongs to the section ``/**``;
+    * the sections whose key matches the node's fully qualified name apply in that
+      order, a later one overriding an earlier one (see :func:`node_matches`).
+
+    So ``-p`` overrides a file unless the file has a section ``/**`` ahead of the node's
+    own section, and a file given after ``-p`` overrides it: both as rcl does.
+
+    Params files of which none has a section for the node are an error (rcl would
+    start the node without their values).
 
     Returns
     -------
@@ -376,22 +440,87 @@ def parse_ros_args(argv, node_name: str) -> tuple[dict, list]:
     Raises
     ------
     ConfigError
-        For an unreadable file or a malformed override.
+        For an unreadable file, files without a section for the node, or a malformed
+        override.
 
     """
     tokens = list(_ros_tokens(argv))
-    values = {}
+    fqn = node_fqn(node_name, [a for kind, args in tokens if kind == 'ros' for a in args])
+    sections, file_keys = {}, set()
     for kind, args in tokens:
         if kind == 'file':
-            values.update(load_params_file(args[0], node_name))
-    for kind, args in tokens:
-        if kind == 'param':
+            for key, params in read_params_file(args[0]).items():
+                file_keys.add(key)
+                sections.setdefault(key, {}).update(params)
+        elif kind == 'param':
             name, _, text = args[0].partition(':=')
             try:
-                values[name] = yaml.safe_load(text)
+                value = parse_value(text)
             except yaml.YAMLError as exc:
-                raise ConfigError(name, f'cannot parse value {text!r}: {exc}') from None
-    return values, [a for kind, args in tokens if kind == 'plain' for a in args]
+                where = ' '.join(str(exc).split())
+                raise ConfigError(name, f'cannot parse value {text!r}: {where}') from None
+            if value is None:
+                raise ConfigError(name, 'no value after :=')
+            sections.setdefault('/**', {})[name] = value
+    files = [args[0] for kind, args in tokens if kind == 'file']
+    if files and not any(node_matches(key, fqn) for key in file_keys):
+        raise ConfigError('--params-file', f"no section for {fqn} in {', '.join(files)} "
+                          f"(its sections: {', '.join(sorted(file_keys))})")
+    return _values_for(sections, fqn), arguments_outside_ros(argv)
+
+
+def node_fqn(node_name: str, ros_args=()) -> str:
+    """Return the node's fully qualified name after the remaps in ``ros_args``.
+
+    ``-r __ns:=/NAMESPACE`` and ``-r __node:=NAME`` (also ``__name``), each optionally
+    prefixed ``node_name:`` to apply to this node only, as rcl applies them.
+
+    Raises
+    ------
+    ConfigError
+        For a namespace that is not absolute (rcl refuses it too).
+
+    """
+    namespace, name = '', node_name
+    for option, rule in pairwise(ros_args):
+        if option not in ('-r', '--remap') or ':=' not in rule:
+            continue
+        match, _, value = rule.partition(':=')
+        target, _, what = match.rpartition(':')
+        if target not in ('', node_name):
+            continue
+        if what == '__ns':
+            if not value.startswith('/'):
+                raise ConfigError('-r', f'__ns must be an absolute namespace, got {value!r}')
+            namespace = value.rstrip('/')
+        elif what in ('__node', '__name'):
+            name = value
+    return f'{namespace}/{name}'
+
+
+def node_matches(key: str, fqn: str) -> bool:
+    """Return True if the params-file section ``key`` applies to the node named ``fqn``.
+
+    rcl's rules: a key without a leading slash is absolute all the same; a token ``*``
+    stands for exactly one name, ``**`` for any number of them (none included), so
+    ``/**/shaper`` is the node ``shaper`` in any namespace and ``/**`` every node.
+    """
+    pattern = ''.join('(?:/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                      else '/' + re.escape(token) for token in key.strip('/').split('/'))
+    return re.fullmatch(pattern, fqn) is not None
+
+
+def _values_for(sections: dict, fqn: str) -> dict:
+    values = {}
+    for key, params in sections.items():
+        if node_matches(key, fqn):
+            values.update(params)
+    return values
+
+
+def arguments_outside_ros(argv) -> list:
+    """Return the arguments of argv outside ``--ros-args ... [--]`` (the program's own)."""
+    return [a for kind, args in _ros_tokens(argv) if kind == 'plain' for a in args]
 
 
 def ros_args_without_parameters(argv) -> list:
@@ -399,11 +528,122 @@ def ros_args_without_parameters(argv) -> list:
     return [a for kind, args in _ros_tokens(argv) if kind == 'ros' for a in args]
 
 
-def load_params_file(path: str, node_name: str) -> dict:
-    """Return the ``ros__parameters`` that apply to ``node_name`` in a ROS 2 params file."""
+_RCL_TRUE = frozenset('Y y yes Yes YES true True TRUE on On ON'.split())
+_RCL_FALSE = frozenset('N n no No NO false False FALSE off Off OFF'.split())
+_RCL_SPECIAL = {'.nan': math.nan, '.NaN': math.nan, '.NAN': math.nan,
+                **{f'{sign}{inf}': (-math.inf if sign == '-' else math.inf)
+                   for sign in ('', '+', '-') for inf in ('.inf', '.Inf', '.INF')}}
+# C's strtol with base 0 (0x hexadecimal, a leading 0 octal) and strtod (decimal or
+# hexadecimal mantissa, inf, infinity, nan(...)), whole string: what rcl tries, in order.
+_C_INTEGER = re.compile(r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
+_C_DECIMAL = re.compile(r'[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?')
+_C_HEXADECIMAL = re.compile(r'[+-]?0[xX]([0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)'
+                            r'([pP][+-]?\d+)?')
+_C_INF_NAN = re.compile(r'([+-]?)(inf|infinity|nan(\([0-9A-Za-z_]*\))?)', re.IGNORECASE)
+_INT64 = 2 ** 63
+
+
+def rcl_scalar(text: str):
+    """Return an unquoted YAML scalar as rcl types a parameter value.
+
+    rcl does not use YAML's types: ``Y``, ``yes``, ``on``, ``true`` (each also
+    capitalised or upper case) are true, their ``N``/``no``/``off``/``false`` false; then
+    an int64 if C's ``strtol`` (base 0: ``0x1F`` hexadecimal, ``017`` octal) reads the
+    whole text; then a double if ``.nan``, ``.inf`` (signed) or C's ``strtod`` reads it
+    whole and in range (``1e-6``, ``5.``, ``0x1p-3``, ``inf``; an overflow or a
+    subnormal result, such as ``1e400`` or ``1e-310``, sets ERANGE: not a number); else
+    the text is a string (``1_000``, ``null`` and ``~`` included).
+    """
+    if text in _RCL_TRUE or text in _RCL_FALSE:
+        return text in _RCL_TRUE
+    match = _C_INTEGER.fullmatch(text)
+    if match:
+        digits = match.group(2)
+        base = 16 if digits[:2] in ('0x', '0X') else 8 if digits[0] == '0' else 10
+        value = int(digits, base) * (-1 if match.group(1) == '-' else 1)
+        if -_INT64 <= value < _INT64:
+            return value
+    if text in _RCL_SPECIAL:
+        return _RCL_SPECIAL[text]
+    special = _C_INF_NAN.fullmatch(text)
+    if special:
+        value = math.nan if special.group(2)[:3].lower() == 'nan' else math.inf
+        return -value if special.group(1) == '-' else value
+    decimal, hexadecimal = _C_DECIMAL.fullmatch(text), _C_HEXADECIMAL.fullmatch(text)
+    if decimal or hexadecimal:
+        value = float(text) if decimal else float.fromhex(text)
+        mantissa = (decimal or hexadecimal).group(1)
+        # strtod's ERANGE: overflow to infinity, or underflow to a subnormal or to zero.
+        underflow = abs(value) < 2.2250738585072014e-308 and \
+            any(c not in '0.' for c in mantissa)
+        if math.isfinite(value) and not underflow:
+            return value
+    return text
+
+
+class _RclLoader(yaml.SafeLoader):
+    """A YAML loader that types scalars as rcl does (:func:`rcl_scalar`).
+
+    None of YAML 1.1's own typing (``1:30`` is not 90, ``1_000`` not 1000, ``null`` not
+    None); quoted scalars are strings; a list must hold values of one type, as rcl
+    requires.
+    """
+
+
+_RclLoader.yaml_implicit_resolvers = {}  # every untagged scalar reaches _rcl_scalar
+
+
+def _rcl_scalar(loader, node):
+    if node.style in ("'", '"'):
+        return node.value
+    return None if node.value == '' else rcl_scalar(node.value)
+
+
+def _rcl_sequence(loader, node):
+    values = loader.construct_sequence(node, deep=True)
+    kinds = {bool if isinstance(v, bool) else int if isinstance(v, int) else type(v)
+             for v in values}
+    if len(kinds) > 1 or kinds & {list, dict, type(None)}:
+        raise yaml.constructor.ConstructorError(
+            None, None, f'a list must hold values of one type (rcl), got {values!r}',
+            node.start_mark)
+    return values
+
+
+_RclLoader.add_constructor('tag:yaml.org,2002:str', _rcl_scalar)
+_RclLoader.add_constructor('tag:yaml.org,2002:seq', _rcl_sequence)
+
+
+def parse_value(text: str):
+    """Return the value of ``-p name:=text`` as rcl reads it (see :func:`rcl_scalar`).
+
+    Raises
+    ------
+    yaml.YAMLError
+        For text that is not YAML, or a list of mixed types.
+
+    """
+    return yaml.load(text, Loader=_RclLoader)
+
+
+def read_params_file(path: str) -> dict:
+    """Return ``{section key: {name: value}}`` of a ROS 2 params file, in file order.
+
+    A section is the path of mapping keys down to a ``ros__parameters`` key, joined
+    with ``/`` (``crane1: {shaper: {ros__parameters: ...}}`` is ``crane1/shaper``);
+    nested mappings under ``ros__parameters`` give dotted names (``a: {b: 1}`` is
+    ``a.b``), as rcl reads them.
+
+    Raises
+    ------
+    ConfigError
+        An unreadable file, invalid YAML, a section without ``ros__parameters``, or a
+        key with a wildcard inside a name (rcl refuses the file).
+
+    """
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f) or {}
+            data = yaml.load(f, Loader=_RclLoader) or {}
     except OSError as exc:
         raise ConfigError('--params-file', f'cannot read {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
@@ -411,12 +651,45 @@ def load_params_file(path: str, node_name: str) -> dict:
         raise ConfigError('--params-file', f'{path} is not valid YAML: {where}') from None
     if not isinstance(data, dict):
         raise ConfigError('--params-file', f'{path}: expected a mapping of node names')
-    values = {}
-    for key in sorted(data, key=lambda k: k != '/**'):  # wildcard first, node section wins
-        section = data[key]
-        if key in ('/**', node_name, '/' + node_name) or str(key).endswith('/' + node_name):
-            if not isinstance(section, dict) or 'ros__parameters' not in section:
-                raise ConfigError('--params-file', f'{path}: section {key!r} has no '
-                                  'ros__parameters')
-            values.update(section['ros__parameters'] or {})
-    return values
+    sections = {}
+    for key, section in data.items():
+        _add_sections(sections, path, str(key), section)
+    return sections
+
+
+def _add_sections(sections: dict, path: str, key: str, section) -> None:
+    """Add the section ``key`` and those nested in it, depth first: the file's order."""
+    if any('*' in token and token not in ('*', '**') for token in key.split('/')):
+        raise ConfigError('--params-file', f'{path}: invalid node name {key!r} '
+                          '(* and ** stand for whole names)')
+    if not isinstance(section, dict) or not section:
+        raise ConfigError('--params-file', f'{path}: section {key!r} has no ros__parameters')
+    for sub, value in section.items():
+        if sub == 'ros__parameters':
+            params = _flatten(value or {})
+            empty = [name for name, v in params.items() if v is None]
+            if empty:
+                raise ConfigError(empty[0], f'no value in {path}')
+            sections.setdefault(key, {}).update(params)
+        else:
+            _add_sections(sections, path, f'{key}/{sub}', value)
+
+
+def _flatten(params: dict, prefix: str = '') -> dict:
+    out = {}
+    for name, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f'{prefix}{name}.'))
+        else:
+            out[prefix + str(name)] = value
+    return out
+
+
+def load_params_file(path: str, node_name: str) -> dict:
+    """Return the ``ros__parameters`` of a params file that apply to a node.
+
+    ``node_name`` is the node's fully qualified name (``/crane1/shaper``), or a bare
+    name for the node in the root namespace (``shaper``).
+    """
+    fqn = node_name if node_name.startswith('/') else '/' + node_name
+    return _values_for(read_params_file(path), fqn)

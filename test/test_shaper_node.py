@@ -27,8 +27,15 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from shaped_cmd_ros.analysis import sample_times
-from shaped_cmd_ros.config import SHAPER_PARAMS, ConfigError, ShaperConfig, load_params_file
+from shaped_cmd_ros.config import (
+    SHAPER_PARAMS,
+    ConfigError,
+    ShaperConfig,
+    load_params_file,
+    rule,
+)
 from shaped_cmd_ros.nodes.params import (
+    ROS_TYPES,
     declare_params,
     read_config,
     read_params,
@@ -66,18 +73,22 @@ def test_every_parameter_is_declared_with_its_descriptor(ros_context):
         for param in SHAPER_PARAMS:
             d = node.describe_parameter(param.name)
             assert d.description == param.description
-            assert d.read_only == param.read_only and d.dynamic_typing
+            assert d.read_only == param.read_only and not d.dynamic_typing
+            # The table's type, declared and stored: never inferred from the value.
+            assert d.type == ROS_TYPES[param.kind] == node.get_parameter(param.name).type_.value
+            # A range where the closed interval is the whole rule, else none (> 0 is
+            # not one); the rule is stated in the constraints either way.
             ranges = d.floating_point_range
-            if param.kind == 'double' and (param.low is not None or param.high is not None):
+            if param.kind == 'double' and param.above is None and (
+                    param.low is not None or param.high is not None):
                 low = -math.inf if param.low is None else param.low
                 high = math.inf if param.high is None else param.high
                 assert (ranges[0].from_value, ranges[0].to_value) == (low, high)
             else:
                 assert not ranges
+            if param.kind == 'double':
+                assert rule(param) in d.additional_constraints
         assert 'required' in node.describe_parameter('max_velocity').additional_constraints
-        # An empty default list gets the table's array type, not rclpy's byte array.
-        assert node.get_parameter('derivative_modes').type_ == Parameter.Type.INTEGER_ARRAY
-        assert node.get_parameter('extra_frequencies').type_ == Parameter.Type.DOUBLE_ARRAY
         assert read_config(node, SHAPER_PARAMS, ShaperConfig) == CFG
     finally:
         node.destroy_node()
@@ -321,7 +332,7 @@ def test_parameter_changes_are_validated_and_apply_from_the_next_move(
         return future.result().results[0]
 
     refused = {
-        'max_acceleration': -1.0,  # below the descriptor's range: rclpy refuses
+        'max_acceleration': -1.0,  # out of range: the table's check refuses
         'sample_rate': 1000.0,  # read only
         'method': 'fast',  # the configuration refuses
         'natural_frequencies': [],
@@ -441,11 +452,15 @@ def shaper_yaml(**changes):
 
 
 @pytest.mark.parametrize('text, words', [
-    (shaper_yaml(max_acceleration=-0.9), "'max_acceleration': must be in [0, inf], got -0.9"),
+    (shaper_yaml(max_acceleration=-0.9), "'max_acceleration': must be > 0, got -0.9"),
+    (shaper_yaml(sample_rate=0.5), "'sample_rate': must be in [1, 100000], got 0.5"),
     (shaper_yaml(max_velocity=0), "'max_velocity': must be > 0"),
     (shaper_yaml(natural_frequencies=None), "'natural_frequencies': is required"),
     (shaper_yaml(method='fast'), "parameter 'method'"),
     (shaper_yaml(command_length=0.8), 'command_length 0.8 s needs'),
+    (shaper_yaml(comand_length=1.5), "'comand_length': unknown parameter; expected one of"),
+    (shaper_yaml(natural_frequencies=[]), "'natural_frequencies': at least one mode"),
+    (shaper_yaml(max_velocity=[]), "'max_velocity': expected a number, got []"),
     ('shaper:\n  ros__parameters:\n    max_acceleration: [1,\n', 'not valid YAML'),
     (None, 'cannot read'),
 ])
@@ -545,3 +560,38 @@ def test_a_slow_design_never_stalls_the_stream(ros_context, spin_in_background, 
     assert end - start > 0.5  # long enough to stall a stream of the same process
     # The stream is no worse than the plain timer but for jitter (a few periods).
     assert stream <= max(2.0 * timer, timer + 10.0 / RATE)
+
+
+def test_unknown_names_are_refused_only_where_they_apply_to_the_node(tmp_path):
+    """A typo in -p, or in the node's section, stops the node; the plant's section not."""
+    path = write_params(tmp_path, shaper_yaml() + 'plant:\n  ros__parameters:\n'
+                        '    masses: [1.0]\n')
+    for extra, code in ((['-p', 'comand_length:=1.5'], 2), ([], None)):
+        proc = subprocess.Popen(
+            [installed.executable('shaper_node'), '--ros-args', '--params-file', path,
+             *extra], env=installed.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True)
+        try:
+            if code is None:  # it runs: stop it once it has started
+                line = ''
+                while 'holding' not in line:
+                    line = proc.stderr.readline()
+                    assert line, 'shaper_node ended before it started'
+                proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+        if code is not None:
+            assert proc.returncode == code and err.count('\n') == 1, err
+            assert "parameter 'comand_length': unknown parameter" in err
+        else:
+            assert proc.returncode == 0, err
+
+
+def test_a_refused_goal_is_told_with_every_digit(shaper, wait_until):
+    node, probe = shaper(position_limits=[-5.0, 5.0])
+    probe.send(5.0000001)  # %g would print 5, inside the limits
+    wait_until(lambda: probe.warnings('refused'), 10.0, 'the refusal')
+    assert probe.warnings() == ['goal 5.0000001 m refused: outside position_limits '
+                                '[-5.0, 5.0]']
+    assert node.last_rejection == probe.warnings()[0]

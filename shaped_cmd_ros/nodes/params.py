@@ -1,22 +1,30 @@
 """ROS 2 parameters from the tables of :mod:`shaped_cmd_ros.config`, for every node.
 
-A node declares its table with :func:`declare_params`, reads the values (overrides from
-``--ros-args`` applied) with :func:`read_params` into the plain dict that
-``ShaperConfig.from_values`` or ``PlantConfig.from_values`` validates (or both at once
-with :func:`read_config`), and checks changes at run time with :func:`validate_changes`
-in its ``add_on_set_parameters_callback``::
+A node is a :class:`TableNode` of its table: it declares the table (:func:`declare_params`),
+reads the values (overrides from ``--ros-args`` applied) with :func:`read_config` into the
+configuration class (``ShaperConfig.from_values``, ``PlantConfig.from_values``), and
+checks the values of a change together with :func:`validate_changes` in its
+``add_on_set_parameters_callback``::
 
-    declare_params(node, PLANT_PARAMS)
-    config = read_config(node, PLANT_PARAMS, PlantConfig)   # raises ConfigError
-    node.add_on_set_parameters_callback(
-        lambda changes: validate_changes(node, PLANT_PARAMS, changes,
-                                         PlantConfig.from_values).result)
+    class PlantNode(TableNode):
+        def __init__(self, **kwargs):
+            super().__init__('plant', PLANT_PARAMS, **kwargs)   # raises ConfigError
+            config = read_config(self, PLANT_PARAMS, PlantConfig)
 
-Every parameter is declared with ``dynamic_typing``: rclpy then accepts an integer in a
-YAML file for a double (``max_acceleration: 1``) instead of failing the declaration, and
-the table's own check converts it or refuses a wrong type with a message that names the
-parameter. The descriptor still carries the description, the range of a bounded double
-and ``read_only``, so ``ros2 param describe`` shows them and rclpy enforces the last two.
+Every parameter is declared with the table's type, statically: a change never changes
+a parameter's type (``ros2 param describe`` and ``dump`` always show the table's). Two
+values of another type are taken for what they mean, at start-up and at run time alike:
+an integer for a double (``max_acceleration: 1`` in a file, ``ros2 param set ... 1``)
+becomes that double, and an empty list, which rcl reads as a value without a type (it
+cannot infer one from no elements), becomes the empty list of the table's array type.
+The descriptor carries the description, the range where it is a closed interval
+(the rule as text otherwise) and ``read_only``.
+
+A change is checked parameter by parameter in the table's words before rclpy sees it
+(:func:`refusal`), then as a whole by the node's callback; a refusal changes nothing
+and is answered, logged once and handed to :meth:`TableNode.parameter_refused` in one
+style, ``parameter change NAMES refused: parameter 'NAME': why``, for a name that was
+never declared and for a request that rclpy cannot read too.
 """
 
 from __future__ import annotations
@@ -32,11 +40,22 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterValueException
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..config import REQUIRED, ConfigError, Param, check_value
+from ..config import (
+    REQUIRED,
+    ConfigError,
+    Param,
+    arguments_outside_ros,
+    check_names,
+    check_value,
+    convert_value,
+    rule,
+    unknown_parameter,
+)
 
 #: The ROS parameter type of each kind of :class:`~shaped_cmd_ros.config.Param`.
 ROS_TYPES = {
@@ -51,21 +70,27 @@ ROS_TYPES = {
 def descriptor(param: Param) -> ParameterDescriptor:
     """Return the ROS descriptor of a table entry.
 
-    The description (with units) is the table's; a double with a finite bound gets a
-    ``FloatingPointRange`` (an infinite other side stays infinite); ``additional_constraints``
-    says what the dynamic typing hides: the expected type, and whether a value is required.
+    The type is the table's (static: no change alters it), the description (with units)
+    the table's. A double whose range is a closed interval gets it as its
+    ``FloatingPointRange`` (an infinite end stays infinite), which is then the whole
+    rule; any other range (``> 0``) cannot be one, so it is only stated, in
+    ``additional_constraints``, with what the type does not say: that an integer is
+    taken for a double, and whether a value is required.
     """
-    constraints = [f'type {param.kind}' + (' (an integer is accepted)'
-                                           if param.kind.startswith('double') else '')]
+    constraints = []
+    if param.kind == 'double' and rule(param):
+        constraints.append(rule(param))
+    if param.kind.startswith('double'):
+        constraints.append('an integer is taken for a double')
     if param.default is REQUIRED:
         constraints.append('required: no default, must be given at start-up')
     d = ParameterDescriptor(
         name=param.name, type=ROS_TYPES[param.kind], description=param.description,
-        additional_constraints='; '.join(constraints), read_only=param.read_only,
-        dynamic_typing=True)
-    low = -math.inf if param.low is None else param.low
-    high = math.inf if param.high is None else param.high
-    if param.kind == 'double' and (math.isfinite(low) or math.isfinite(high)):
+        additional_constraints='; '.join(constraints), read_only=param.read_only)
+    if param.kind == 'double' and param.above is None and (param.low is not None
+                                                           or param.high is not None):
+        low = -math.inf if param.low is None else param.low
+        high = math.inf if param.high is None else param.high
         d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
     return d
 
@@ -81,42 +106,75 @@ def to_python(value):
     return value
 
 
-def declare_params(node: Node, table: Iterable[Param]) -> None:
-    """Declare every parameter of ``table`` on ``node``, overrides applied.
+def as_table_type(param: Param, parameter: Parameter) -> Parameter:
+    """Return ``parameter`` converted to the table's type if its value means one.
 
-    A required parameter (default ``None``) without an override is declared unset rather
-    than failing here: the configuration class then reports it as required, by name.
+    An integer for a double, integers for doubles, an empty list of any type for an
+    array: converted. Anything else is returned unchanged, for the checks to refuse.
+    """
+    if parameter.type_ == Parameter.Type.NOT_SET:
+        return parameter  # in a set request: "delete", which a declared parameter refuses
+    try:
+        return _typed(param, convert_value(param, to_python(parameter.value)))
+    except ConfigError:
+        return parameter
+
+
+def _typed(param: Param, value) -> Parameter:
+    value = list(value) if param.kind.endswith('[]') else value
+    return Parameter(param.name, Parameter.Type(ROS_TYPES[param.kind]), value)
+
+
+def declare_params(node: Node, table: Iterable[Param]) -> None:
+    """Declare every parameter of ``table`` on ``node`` with its type, overrides applied.
+
+    An override is checked against the table (type and range) and converted to the
+    table's type (:func:`as_table_type`). A required parameter (default ``None``)
+    without an override is declared unset rather than failing here: the configuration
+    class then reports it as required, by name. Changes at run time are converted the
+    same way, by a pre-set callback registered here.
 
     Raises
     ------
     ConfigError
-        An override outside the range of its descriptor (rclpy refuses to declare it),
-        with the table's message.
+        An override for a name that is neither the table's nor ROS's own (a typo in the
+        node's section of a params file, or in ``-p``), or of the wrong type, or outside
+        the range, with the table's message (the one ``design`` gives).
 
     """
+    table = tuple(table)
+    overrides = node._parameter_overrides  # rclpy's: the files' and -p values for the node
+    # rclpy ignores an override that no declaration asks for: a typo would go unnoticed.
+    check_names(table, overrides)
     for param in table:
-        default = None if param.default is REQUIRED else param.default
-        try:
-            declared = node.declare_parameter(param.name, default, descriptor(param))
-        except InvalidParameterValueException as exc:
-            # Declare it without the range to read the refused value, so that the message
-            # is the table's ("must be in [low, high], got x"), the same as `design` gives.
-            loose = descriptor(param)
-            loose.floating_point_range = []
-            value = node.declare_parameter(param.name, default, loose).value
-            check_value(param, to_python(value))
-            raise ConfigError(param.name, str(exc)) from None
-        # rclpy cannot infer the element type of an empty list and declares it a byte
-        # array; give it the table's array type so that `ros2 param get` shows the kind.
-        if (declared.value == [] and declared.type_ == Parameter.Type.BYTE_ARRAY
-                and param.kind.endswith('[]') and not param.read_only):
-            node.set_parameters([Parameter(param.name, Parameter.Type(ROS_TYPES[param.kind]),
-                                           [])])
+        value = param.default
+        if param.name in overrides:
+            override = overrides[param.name]
+            # rcl reads an empty list as a value without a type: it has no element to
+            # infer one from. It is the empty list, of whatever type the table says.
+            unset = override.type_ == Parameter.Type.NOT_SET
+            value = check_value(param, [] if unset else to_python(override.value))
+        if value is REQUIRED:
+            parameter = Parameter(param.name, Parameter.Type.NOT_SET, None)
+        else:
+            parameter = _typed(param, value)
+        # What declare_parameter does, but with the table's type: declare_parameter would
+        # infer the type from the value, and takes an empty list for a byte array.
+        node._declare_parameter_common([parameter], {param.name: descriptor(param)})
+    by_name = {p.name: p for p in table}
+    node.add_pre_set_parameters_callback(lambda parameters: [
+        as_table_type(by_name[p.name], p) if p.name in by_name else p for p in parameters])
 
 
 def read_params(node: Node, table: Iterable[Param]) -> dict:
     """Return ``{name: value}`` of the table's parameters; an unset one gives ``None``."""
-    return {p.name: to_python(node.get_parameter(p.name).value) for p in table}
+    values = {}
+    for p in table:
+        try:
+            values[p.name] = to_python(node.get_parameter(p.name).value)
+        except ParameterUninitializedException:  # a required one that was not given
+            values[p.name] = None
+    return values
 
 
 def read_config(node: Node, table: Iterable[Param], config_class):
@@ -188,3 +246,195 @@ def validate_changes(node: Node, table: Iterable[Param], changes: Iterable[Param
     except errors as exc:
         return Validation(SetParametersResult(successful=False, reason=str(exc)), None)
     return Validation(SetParametersResult(successful=True), built)
+
+
+def refusal(node: Node, table: Iterable[Param], parameters: Iterable[Parameter]) -> str:
+    """Return why a set of ``parameters`` must be refused before rclpy sees it, or ''.
+
+    Each parameter on its own, in the table's words: a name the node has not declared,
+    a parameter of the table that is read only, unset (a delete) or of a wrong type or
+    range. What is left to check (the values together) is the configuration's, in the
+    ``on_set_parameters`` callback; parameters outside the table (``use_sim_time``) are
+    left to rclpy.
+    """
+    table = {p.name: p for p in table}
+    for parameter in parameters:
+        param = table.get(parameter.name)
+        if not node.has_parameter(parameter.name):
+            return str(unknown_parameter(table.values(), parameter.name))
+        if param is None:
+            continue
+        if param.read_only:
+            return str(ConfigError(param.name, 'read only: set it at start-up'))
+        if parameter.type_ == Parameter.Type.NOT_SET:
+            return str(ConfigError(param.name, 'cannot be deleted (unset)'))
+        try:
+            check_value(param, to_python(parameter.value))
+        except ConfigError as exc:
+            return str(exc)
+    return ''
+
+
+#: The parameter types that rclpy reads from a request: any other fails to convert.
+_KNOWN_TYPES = frozenset(t.value for t in Parameter.Type)
+
+
+class TableNode(Node):
+    """A node whose parameters are a table of :mod:`shaped_cmd_ros.config`.
+
+    It declares the table (:func:`declare_params`), and sees every parameter change
+    before rclpy does: a change that :func:`refusal` or rclpy (the node's own
+    ``on_set_parameters`` callbacks) refuses changes nothing, and its reason goes to
+    :meth:`parameter_refused`, whoever refused it, in one style: ``parameter change
+    NAMES refused: parameter 'NAME': why``. A set request that rclpy cannot read (a
+    parameter type it does not know, which raises inside rclpy's parameter service) is
+    refused the same way and the node goes on.
+
+    Parameters
+    ----------
+    node_name : str
+        As for :class:`rclpy.node.Node`.
+    table : iterable of Param
+        The node's parameters.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    ConfigError
+        An override that the table refuses (see :func:`declare_params`).
+
+    """
+
+    def __init__(self, node_name: str, table: Iterable[Param], **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._table = tuple(table)
+        declare_params(self, self._table)
+        for service in self.services:
+            if service.srv_type in (SetParameters, SetParametersAtomically):
+                service.callback = self._readable_only(service.srv_type, service.callback)
+
+    def parameter_refused(self, reason: str) -> None:
+        """Log a refused parameter change as a warning (override to report it more)."""
+        self.get_logger().warning(reason)
+
+    def set_parameters(self, parameter_list):
+        """Set parameters one by one, each as :meth:`set_parameters_atomically`."""
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def set_parameters_atomically(self, parameter_list):
+        """Set parameters all or none; a refusal is reported, an unknown name included.
+
+        rclpy raises for a name it has not declared (and names none of them in the
+        message); here that is a refusal like any other.
+        """
+        reason = refusal(self, self._table, parameter_list)
+        result = (SetParametersResult(successful=False, reason=reason) if reason
+                  else super().set_parameters_atomically(parameter_list))
+        if not result.successful:
+            self._refused(parameter_list, result.reason)
+        return result
+
+    def _refused(self, names, reason: str) -> None:
+        names = ', '.join(getattr(p, 'name', p) for p in names)
+        self.parameter_refused(f'parameter change {names} refused: {reason}')
+
+    def _readable_only(self, srv_type, callback):
+        """Wrap a set service callback: parameters of a type rclpy cannot read are refused.
+
+        SetParameters answers each parameter on its own, SetParametersAtomically all or
+        none, as rclpy's service does.
+        """
+        def guarded(request, response):
+            bad = [p.name for p in request.parameters if p.value.type not in _KNOWN_TYPES]
+            if not bad:
+                return callback(request, response)
+            types = {p.name: p.value.type for p in request.parameters}
+            if srv_type is SetParametersAtomically:
+                reason = str(ConfigError(bad[0], f'unknown parameter type {types[bad[0]]}'))
+                self._refused(request.parameters, reason)
+                response.result = SetParametersResult(successful=False, reason=reason)
+                return response
+            for p in request.parameters:
+                if p.name in bad:
+                    reason = str(ConfigError(p.name, f'unknown parameter type {types[p.name]}'))
+                    self._refused([p], reason)
+                    response.results.append(SetParametersResult(successful=False,
+                                                                reason=reason))
+                else:
+                    one = callback(SetParameters.Request(parameters=[p]),
+                                   SetParameters.Response())
+                    response.results.extend(one.results)
+            return response
+
+        return guarded
+
+
+
+def asks_for_help(argv) -> bool:
+    """Return True if the arguments outside ``--ros-args`` include ``-h`` or ``--help``.
+
+    Malformed ROS arguments are no request for help: reading them reports them.
+    """
+    try:
+        return any(a in ('-h', '--help') for a in arguments_outside_ros(argv))
+    except ConfigError:
+        return False
+
+
+class Topic(NamedTuple):
+    """One topic of a node, for :func:`usage`: relative name, type, role and meaning."""
+
+    name: str
+    type: str
+    role: str
+    meaning: str
+
+
+def _default(value) -> str:
+    if value is REQUIRED:
+        return 'required'
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_default(v) for v in value) + ']'
+    return str(value)
+
+
+def usage(prog: str, summary: str, node_name: str, table: Iterable[Param],
+          topics: Iterable[Topic]) -> str:
+    """Return the ``--help`` text of a node: how to run it, its parameters and topics.
+
+    Parameters
+    ----------
+    prog : str
+        The executable (``shaper_node``).
+    summary : str
+        What the node does, one line.
+    node_name : str
+        The node's name, for the params-file section.
+    table : iterable of Param
+        Its parameters: name, type, default, description with units, range, read only.
+    topics : iterable of Topic
+        Its topics.
+
+    """
+    table, topics = tuple(table), tuple(topics)
+    lines = [f'usage: {prog} [--ros-args [--params-file FILE] [-p NAME:=VALUE] '
+             '[-r __ns:=/NAMESPACE] ...]', '', summary, '',
+             f'parameters (a params file keys its section /**/{node_name}; -p overrides '
+             'a value):']
+    width = max(len(p.name) for p in table)
+    for p in table:
+        notes = [p.description] + ([rule(p)] if p.kind == 'double' and rule(p) else []) \
+            + (['read only'] if p.read_only else [])
+        lines.append(f'  {p.name:{width}}  {p.kind:8}  {_default(p.default):10}  '
+                     + '; '.join(notes))
+    lines += ['', 'topics (relative: namespaces and remaps apply):']
+    width = max(len(t.name) for t in topics)
+    kind = max(len(t.type) for t in topics)
+    lines += [f'  {t.name:{width}}  {t.type:{kind}}  {t.role:10}  {t.meaning}'
+              for t in topics]
+    lines += ['', 'A bad parameter gives one error line and exit code 2; SIGINT and SIGTERM '
+              'end the node with exit code 0.']
+    return '\n'.join(lines)

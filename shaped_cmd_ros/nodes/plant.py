@@ -55,7 +55,6 @@ from collections.abc import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
@@ -63,10 +62,17 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from ..config import PLANT_PARAMS, PlantConfig
 from ..plant.drive import Reference, plant_from_config
 from ..plant.pendulum import make_state
-from .params import declare_params, read_config
+from .params import TableNode, Topic, read_config, usage
 from .runner import run_node
 
 NODE_NAME = 'plant'
+SUMMARY = 'The simulated plant: a nonlinear multiple pendulum hanging from a trolley.'
+TOPICS = (
+    Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'subscribed',
+          'accelerations[0] [m/s^2], held until the next one (0 after a timeout)'),
+    Topic('joint_states', 'sensor_msgs/msg/JointState', 'published',
+          'trolley [m], theta_1..N [rad], velocities, after every step at rate'),
+)
 
 #: Longest gap between valid setpoints [s] before the reference's acceleration drops to
 #: zero: 50 periods of the default 500 Hz shaper, and still short against the slowest
@@ -82,7 +88,7 @@ MAX_CATCH_UP = 0.05
 WARN_PERIOD = 1.0
 
 
-class PlantNode(Node):
+class PlantNode(TableNode):
     """The simulated multiple pendulum on a trolley, node ``plant``.
 
     Parameters
@@ -111,9 +117,8 @@ class PlantNode(Node):
     """
 
     def __init__(self, *, clock: Callable[[], float] = time.monotonic, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, PLANT_PARAMS, **kwargs)
         self._monotonic = clock
-        declare_params(self, PLANT_PARAMS)
         cfg = read_config(self, PLANT_PARAMS, PlantConfig)
         self.plant = plant_from_config(cfg)
         self.pendulum = self.plant.pendulum
@@ -255,7 +260,8 @@ def main(args=None) -> int:
     """Run the node until SIGINT or SIGTERM; return the exit code (2 for bad parameters)."""
     # The events executor dispatches a callback in a fraction of the time of the
     # single-threaded one, which at 1 kHz is much of the node's load.
-    return run_node('plant_node', NODE_NAME, PlantNode, args, EventsExecutor)
+    return run_node('plant_node', NODE_NAME, PlantNode, args, EventsExecutor,
+                    usage('plant_node', SUMMARY, NODE_NAME, PLANT_PARAMS, TOPICS))
 
 
 if __name__ == '__main__':

@@ -36,6 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..config import ConfigError, parse_ros_args
 from ..design import DesignError
+from .params import asks_for_help
 
 #: Longest time [s] before a spin loop notices SIGINT or SIGTERM.
 SHUTDOWN_POLL = 0.1
@@ -95,7 +96,7 @@ def _wind_down(node, executor, stop: threading.Event) -> None:
 
 
 def run_node(program: str, node_name: str, make_node: Callable[[], object], argv=None,
-             executor_class=SingleThreadedExecutor) -> int:
+             executor_class=SingleThreadedExecutor, help_text: str = '') -> int:
     """Run the node that ``make_node()`` builds until SIGINT or SIGTERM.
 
     Parameters
@@ -112,14 +113,19 @@ def run_node(program: str, node_name: str, make_node: Callable[[], object], argv
         The command line, program name first (``sys.argv`` by default).
     executor_class : type
         Executor of the main node.
+    help_text : str
+        Printed for ``-h`` or ``--help`` (outside ``--ros-args``), then exit code 0.
 
     Returns
     -------
     int
-        0 after a signal, 2 for bad parameters or an infeasible design.
+        0 after a signal or for help, 2 for bad parameters or an infeasible design.
 
     """
     argv = sys.argv if argv is None else argv
+    if help_text and asks_for_help(argv[1:]):
+        print(help_text)
+        return 0
     with stop_on_signals() as stop:
         try:
             parse_ros_args(argv[1:], node_name)

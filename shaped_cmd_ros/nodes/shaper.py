@@ -49,9 +49,11 @@ Goals
 ROS parameters
 --------------
 Those of ``SHAPER_PARAMS`` in :mod:`shaped_cmd_ros.config` (``ros2 param describe``
-shows descriptions, units and ranges). ``sample_rate`` and ``initial_position`` are read
-only. A change at run time is validated and designed before it is accepted; a refused
-change keeps the old values, is logged once and reported in ``last_rejection``. An
+shows types, descriptions, units and ranges); the types never change, an integer for a
+double is taken as that double. ``sample_rate`` and ``initial_position`` are read only.
+A change at run time is validated and designed before it is accepted; a refused change
+(a bad value, an unknown name, a request rclpy cannot read) keeps the old values, is
+logged once and reported in ``last_rejection`` (:class:`~.params.TableNode`). An
 accepted change applies from the next move that starts from rest: a move in progress,
 retargets included, keeps the planner it started with. A change of ``position_limits``
 that would exclude the motion in progress is refused.
@@ -89,10 +91,18 @@ from ..move import PlanningError
 from ..planners import make_planner
 from ..stream import GoalRejected, Setpoint, Stream
 from ..worker import DesignWorker
-from .params import declare_params, read_config, validate_changes
+from .params import TableNode, Topic, read_config, usage, validate_changes
 from .runner import run_node
 
 NODE_NAME = 'shaper'
+SUMMARY = 'Turns goal positions into shaped setpoints, streamed at sample_rate.'
+TOPICS = (
+    Topic('goal', 'std_msgs/msg/Float64', 'subscribed', 'absolute target position [m]'),
+    Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'published',
+          'p [m], v [m/s], a [m/s^2], time_from_start, at sample_rate (at rest too)'),
+    Topic('status', 'diagnostic_msgs/msg/DiagnosticStatus', 'published',
+          'state, method, command_length, move_time, goal, last_rejection, ...'),
+)
 #: Longest time [s] that a signal leaves the stream running to bring the machine to rest.
 SHUTDOWN_TIMEOUT = 30.0
 #: Period of the status published when nothing changes [s].
@@ -102,7 +112,7 @@ def _duration(seconds: float) -> Duration:
     return Duration(sec=int(sec), nanosec=int(nanosec))
 
 
-class ShaperNode(Node):
+class ShaperNode(TableNode):
     """The ``shaper`` node (see the module docstring for its interface).
 
     Spin the node and its :attr:`stream_node` in two executors on two threads, as
@@ -137,8 +147,7 @@ class ShaperNode(Node):
 
     def __init__(self, *, clock: Callable[[], float] = time.monotonic, planner=None,
                  **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
-        declare_params(self, SHAPER_PARAMS)
+        super().__init__(NODE_NAME, SHAPER_PARAMS, **kwargs)
         self._config = read_config(self, SHAPER_PARAMS, ShaperConfig)
         self._planner = make_planner(self._config) if planner is None else planner
         self._pending = None  # (config, planner) validated, waiting for rclpy to store it
@@ -214,7 +223,7 @@ class ShaperNode(Node):
             self._reject(f'goal {goal} refused: not a finite position')
             return
         if not cfg.within_limits(goal):
-            self._reject(f'goal {goal:g} m refused: outside position_limits '
+            self._reject(f'goal {goal!r} m refused: outside position_limits '
                          f'{list(cfg.position_limits)}')
             return
         was_moving = self.stream.moving
@@ -248,7 +257,7 @@ class ShaperNode(Node):
             low, high = self.stream.extent()
             if not (cfg.within_limits(low) and cfg.within_limits(high)):
                 raise ConfigError('position_limits', f'the motion in progress spans '
-                                  f'[{low:g}, {high:g}] m, outside {list(cfg.position_limits)}')
+                                  f'[{low!r}, {high!r}] m, outside {list(cfg.position_limits)}')
         return cfg, self._worker.design(cfg)
 
     def _on_set_parameters(self, changes):
@@ -267,23 +276,9 @@ class ShaperNode(Node):
             f'command_length {self._planner.command_length:.4f} s')
         self.publish_status()
 
-    # rclpy refuses some changes itself (read-only, out of range) before the callbacks
-    # run; these two overrides see every refusal, whatever refused it, to report it.
-    def set_parameters(self, parameter_list):
-        """Set parameters one by one (rclpy's), logging and reporting each refusal."""
-        results = super().set_parameters(parameter_list)
-        for param, result in zip(parameter_list, results, strict=True):
-            if not result.successful:
-                self._reject(f'parameter {param.name} not changed: {result.reason}')
-        return results
-
-    def set_parameters_atomically(self, parameter_list):
-        """Set parameters all or none (rclpy's, used by the service), reporting a refusal."""
-        result = super().set_parameters_atomically(parameter_list)
-        if not result.successful:
-            names = ', '.join(p.name for p in parameter_list)
-            self._reject(f'parameters {names} not changed: {result.reason}')
-        return result
+    def parameter_refused(self, reason: str) -> None:
+        """Log a refused parameter change, and report it in the status."""
+        self._reject(reason)
 
     # -- shutdown ---------------------------------------------------------------------
 
@@ -343,7 +338,8 @@ class ShaperNode(Node):
 
 def main(args=None) -> int:
     """Run the node until SIGINT or SIGTERM; return the exit code (2 for bad parameters)."""
-    return run_node('shaper_node', NODE_NAME, ShaperNode, args)
+    return run_node('shaper_node', NODE_NAME, ShaperNode, args,
+                    help_text=usage('shaper_node', SUMMARY, NODE_NAME, SHAPER_PARAMS, TOPICS))
 
 
 if __name__ == '__main__':
