@@ -26,6 +26,7 @@ setup(
             'plant_node = shaped_cmd_ros.entry:plant_node',
             'design = shaped_cmd_ros.entry:design',
             'demo = shaped_cmd_ros.entry:demo',
+            'identify = shaped_cmd_ros.entry:identify',
         ],
     },
 )

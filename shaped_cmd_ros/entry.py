@@ -43,3 +43,6 @@ def demo() -> int:
     return _launch('shaped_cmd_ros.cli.demo')
 
 
+def identify() -> int:
+    """Run ``identify``."""
+    return _launch('shaped_cmd_ros.cli.identify')

@@ -29,9 +29,10 @@ The method, and why:
    by noise, the fit is the maximum-likelihood estimate for white noise.
 5. With no number of modes given, modes are dropped, weakest first, while that lowers
    the Bayesian information criterion of the fit.
-6. Each mode's uncertainty is the larger of the standard error from the fit's
-   Jacobian and the disagreement of separate fits to the two halves of the window,
-   which also sees what the Jacobian cannot (amplitude-dependent frequency, drift).
+6. Each mode's uncertainty combines the standard error from the fit's Jacobian with
+   the systematic disagreement of separate fits to the two halves of the window, which
+   sees what the Jacobian cannot (a frequency that drifts with the amplitude, forcing
+   that has not died away).
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ MIN_SAMPLES = 64
 #: Samples per period of the fastest mode kept by the decimation (2 is Nyquist); ten keep
 #: the fastest pole at 36 degrees on the unit circle and the slow ones clear of z = 1.
 SAMPLES_PER_PERIOD = 10.0
+#: Fewest samples that the decimation leaves: a slow mode alone does not need ten
+#: samples per period, but ERA and the split fits need a few hundred samples.
+DECIMATED_SAMPLES = 256
 #: Trolley acceleration that still counts as forcing: this fraction of the move's peak
 #: acceleration, and at least this fraction of g times the largest swing. The second
 #: keeps a creeping trolley (soft drive) or noise from counting as a move in a record
@@ -63,11 +67,14 @@ ACCELERATION_SPAN = 0.05
 #: A mode is flagged uncertain when its relative frequency uncertainty exceeds this, or
 #: its damping-ratio uncertainty exceeds ZETA_LIMIT: it is then too weak in the record,
 #: or too far from the model, to be trusted.
-OMEGA_LIMIT = 0.01
-ZETA_LIMIT = 0.02
+OMEGA_LIMIT = 0.002
+ZETA_LIMIT = 0.005
 #: Damping ratios of the ERA poles taken as candidate modes: a little below zero (noise
 #: can push a very lightly damped pole out of the unit circle) up to well damped.
 ERA_ZETA = (-0.2, 0.5)
+#: Share of the response below which the automatic order selection leaves out a mode
+#: that is flagged uncertain.
+NEGLIGIBLE_SHARE = 1e-3
 #: Most modes that the automatic order selection starts from.
 MAX_MODES = 12
 #: Coverage factor of the suggested tolerances: k standard uncertainties.
@@ -382,13 +389,18 @@ def identify(record: Record, modes: int | None = None, window=None,
     if not (np.isfinite(top) and top > 0.0):
         raise IdentifyError(f'--max-frequency: expected a number > 0 rad/s, got {top}')
     tw, yw = _decimate(t, y, dt, top)
-    if tw.size < MIN_SAMPLES:
-        raise IdentifyError(f'record too short: {t1 - t0:g} s of free response give '
-                            f'{tw.size} samples at {1.0 / (tw[1] - tw[0]):g} Hz, need at '
-                            f'least {MIN_SAMPLES} (about {MIN_SAMPLES / SAMPLES_PER_PERIOD:g} '
-                            'periods of the fastest mode)')
     fit = _select(tw - tw[0], yw, modes, top)
-    return _result(tw, yw, fit, (float(t0), float(t1)))
+    result = _result(tw, yw, fit, (float(t0), float(t1)))
+    if modes is None:
+        # What the criterion kept but the fit cannot pin down, and that carries next to
+        # nothing, is noise or nonlinear distortion (harmonics, a drifting frequency).
+        keep = np.array([not (m.uncertain and m.share < NEGLIGIBLE_SHARE)
+                         for m in result.modes])
+        if 0 < np.count_nonzero(keep) < keep.size:
+            order = np.argsort(fit.omega)[keep]
+            fit = _fit(tw - tw[0], yw, fit.omega[order], fit.zeta[order], fit.weights)
+            result = _result(tw, yw, fit, result.window)
+    return result
 
 
 def _window(t, trolley, theta, window):
@@ -403,25 +415,28 @@ def _window(t, trolley, theta, window):
 
 
 def _highest_frequency(y, dt) -> float:
-    """Return the highest angular frequency whose power stands 30 dB over the noise."""
+    """Return the highest angular frequency whose power stands 20 dB over the noise."""
     f, power = scipy.signal.periodogram(y - y.mean(axis=0), fs=1.0 / dt,
                                         window='hann', axis=0)
     power = power.sum(axis=1)
     # The noise floor: the median over the upper half of the band, where lightly damped
     # modes of a record sampled well above them leave only their narrow peaks.
     floor = np.median(power[power.size // 2:])
-    strong = np.flatnonzero(power > 1e3 * max(floor, 1e-300))
+    # 20 dB: the largest of some thousand bins of white noise stands about 10 dB over the
+    # median, a well damped mode spreads its power over many bins.
+    strong = np.flatnonzero(power > 1e2 * max(floor, 1e-300))
     strong = strong[strong > 0]
     if strong.size == 0:
         raise IdentifyError('record: no vibration stands out of the noise in the theta '
                             'columns')
     # A little above the last strong bin, so that the decimation keeps the whole peak.
-    return 2.0 * math.pi * f[strong[-1]] * 1.2
+    return 2.0 * math.pi * f[strong[-1]] * 1.5
 
 
 def _decimate(t, y, dt, top):
     """Low-pass and decimate to about SAMPLES_PER_PERIOD samples per fastest period."""
-    factor = int(2.0 * math.pi / (top * dt * SAMPLES_PER_PERIOD))
+    factor = min(int(2.0 * math.pi / (top * dt * SAMPLES_PER_PERIOD)),
+                 t.size // DECIMATED_SAMPLES)
     if factor <= 1:
         return t, y
     # resample_poly's FIR filter is linear-phase with its delay removed, so the samples
@@ -505,13 +520,21 @@ def _project(t, y, x):
     return coefficients, residual
 
 
+def _weights(t, y, omega, zeta) -> np.ndarray:
+    """Return 1 / RMS residual per channel of a linear fit at the given poles.
+
+    Channels may differ in noise (sensors, or a record from another source): weighting
+    each by its residual makes the fit the maximum-likelihood one for white noise.
+    """
+    _, r = _project(t, y, np.concatenate([omega, zeta]))
+    rms = np.sqrt(np.mean(r * r, axis=0))
+    return 1.0 / np.maximum(rms, 1e-6 * max(float(np.max(rms)), 1e-300))
+
+
 def _fit(t, y, omega, zeta, weights=None) -> _Fit:
     """Fit shared poles to every channel by variable projection, from (omega, zeta)."""
     if weights is None:
-        # Channels may differ in noise: weight by the residual of the starting poles.
-        _, r = _project(t, y, np.concatenate([omega, zeta]))
-        rms = np.sqrt(np.mean(r * r, axis=0))
-        weights = 1.0 / np.maximum(rms, 1e-6 * max(float(np.max(rms)), 1e-300))
+        weights = _weights(t, y, omega, zeta)
     problem = _Projection(t, y * weights)
     n = omega.size
     # Levenberg-Marquardt, unbounded: a good start from ERA, and the basis stays real
@@ -551,11 +574,31 @@ def _era(t, y, order, top):
     return omega[order], zeta[order]
 
 
-def _bic(fit: _Fit) -> float:
-    samples = fit.residual.size
-    unknowns = fit.omega.size * 2 + fit.coefficients.size
-    rss = float(np.sum((fit.residual * fit.weights) ** 2))
-    return samples * math.log(max(rss, 1e-300) / samples) + unknowns * math.log(samples)
+def _bic(residual, poles: int, coefficients: int) -> float:
+    """Return the Bayesian information criterion of a fit (weighted residual)."""
+    samples = residual.size
+    rss = float(np.sum(residual ** 2))
+    return samples * math.log(max(rss, 1e-300) / samples) + \
+        (2 * poles + coefficients) * math.log(samples)
+
+
+def _fit_bic(fit: _Fit) -> float:
+    return _bic(fit.residual * fit.weights, fit.omega.size, fit.coefficients.size)
+
+
+def _eliminate(candidates, score, remove):
+    """Drop the weakest candidate while that lowers the score; return the survivor.
+
+    ``score(c)`` is the criterion of candidate c, ``remove(c)`` the candidate without
+    its weakest mode (None when one mode is left).
+    """
+    best, best_score = candidates, score(candidates)
+    while (trial := remove(best)) is not None:
+        trial_score = score(trial)
+        if trial_score > best_score:
+            break
+        best, best_score = trial, trial_score
+    return best
 
 
 def _select(t, y, modes, top) -> _Fit:
@@ -572,18 +615,27 @@ def _select(t, y, modes, top) -> _Fit:
             raise IdentifyError(f'--modes: the record shows only {omega.size} oscillating '
                                 f'modes, {modes} asked for')
         return _fit(t, y, *_sorted(omega, zeta))
-    omega, zeta = omega[:MAX_MODES], zeta[:MAX_MODES]
-    best = _fit(t, y, *_sorted(omega, zeta))
-    score = _bic(best)
-    while best.omega.size > 1:
-        weakest = int(np.argmin(_energies(t, best)))
-        keep = np.arange(best.omega.size) != weakest
-        trial = _fit(t, y, best.omega[keep], best.zeta[keep], best.weights)
-        trial_score = _bic(trial)
-        if trial_score > score:
-            break
-        best, score = trial, trial_score
-    return best
+    # First with the ERA poles fixed (a linear fit each, cheap), then with fitted poles:
+    # the few nonlinear fits start from a short list. ERA ranks strongest first.
+    weights = _weights(t, y, omega, zeta)
+    yw = y * weights
+
+    def linear_score(count):
+        x = np.concatenate([omega[:count], zeta[:count]])
+        coefficients, residual = _project(t, yw, x)
+        return _bic(residual, count, coefficients.size)
+
+    count = _eliminate(min(omega.size, MAX_MODES), linear_score,
+                       lambda c: c - 1 if c > 1 else None)
+
+    def remove_weakest(fit):
+        if fit.omega.size == 1:
+            return None
+        keep = np.arange(fit.omega.size) != int(np.argmin(_energies(t, fit)))
+        return _fit(t, y, fit.omega[keep], fit.zeta[keep], fit.weights)
+
+    start = _fit(t, y, *_sorted(omega[:count], zeta[:count]), weights)
+    return _eliminate(start, _fit_bic, remove_weakest)
 
 
 def _sorted(omega, zeta):
@@ -611,22 +663,31 @@ def _sigmas(fit: _Fit) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _split_sigmas(t, y, fit: _Fit) -> tuple[np.ndarray, np.ndarray]:
-    """Return |half 1 - half 2| / 4 per mode, a standard uncertainty of the full fit.
+    """Return the systematic part of the disagreement of the two halves of the window.
 
-    For a lightly damped sinusoid in white noise the standard error of the frequency and
-    of the decay rate falls as T^(-3/2): a half has 2^(3/2) times that of the whole, the
-    difference of two halves sqrt(2) times more, 4 times in all.
+    Separate fits to the halves differ by noise, which their own Jacobians account for,
+    and by whatever the model misses (a frequency that drifts with the amplitude, a
+    forcing that has not quite died away). The excess of the squared difference over
+    the two halves' variances is the second; half of its root is taken as a standard
+    uncertainty of the whole-window values. A mode that one half does not resolve (its
+    uncertainty there beyond the flag limits: it has decayed away, say) adds nothing:
+    a fit to what is mostly noise is far from normal, and its Jacobian no guide.
     """
     half = t.size // 2
-    estimates = []
+    fits = []
     for part in (slice(0, half), slice(half, None)):
-        tp = t[part] - t[part][0]
         try:
-            estimates.append(_fit(tp, y[part], fit.omega, fit.zeta, fit.weights))
+            fits.append(_fit(t[part] - t[part][0], y[part], fit.omega, fit.zeta, fit.weights))
         except (ValueError, np.linalg.LinAlgError):
-            return np.full(fit.omega.size, np.inf), np.full(fit.omega.size, np.inf)
-    a, b = estimates
-    return np.abs(a.omega - b.omega) / 4.0, np.abs(a.zeta - b.zeta) / 4.0
+            return np.zeros_like(fit.omega), np.zeros_like(fit.zeta)
+    (a, b), (sa, sb) = fits, [_sigmas(f) for f in fits]
+    resolved = np.ones(fit.omega.size, dtype=bool)
+    for f, (so, sz) in zip(fits, (sa, sb), strict=True):
+        resolved &= (so <= OMEGA_LIMIT * f.omega) & (sz <= ZETA_LIMIT)
+    excess = [np.sqrt(np.clip(d ** 2 - s1 ** 2 - s2 ** 2, 0.0, None))
+              for d, s1, s2 in ((a.omega - b.omega, sa[0], sb[0]),
+                                (a.zeta - b.zeta, sa[1], sb[1]))]
+    return 0.5 * excess[0] * resolved, 0.5 * excess[1] * resolved
 
 
 def _result(t, y, fit: _Fit, window) -> Identification:
@@ -636,7 +697,7 @@ def _result(t, y, fit: _Fit, window) -> Identification:
     shares = energies / max(float(np.sum(energies)), 1e-300)
     jo, jz = _sigmas(fit)
     so, sz = _split_sigmas(tr, y, fit) if tr.size >= 2 * MIN_SAMPLES else (jo * 0, jz * 0)
-    omega_sigma, zeta_sigma = np.maximum(jo, so), np.maximum(jz, sz)
+    omega_sigma, zeta_sigma = np.hypot(jo, so), np.hypot(jz, sz)
     amplitudes = np.hypot(fit.coefficients[:n], fit.coefficients[n:2 * n])
     order = np.argsort(fit.omega)
     modes = []
