@@ -72,6 +72,8 @@ ZETA_LIMIT = 0.005
 #: Damping ratios of the ERA poles taken as candidate modes: a little below zero (noise
 #: can push a very lightly damped pole out of the unit circle) up to well damped.
 ERA_ZETA = (-0.2, 0.5)
+#: Rows of ERA's Hankel matrix (block rows times channels), at least.
+HANKEL_ROWS = 500
 #: Share of the response below which the automatic order selection leaves out a mode
 #: that is flagged uncertain.
 NEGLIGIBLE_SHARE = 1e-3
@@ -415,7 +417,11 @@ def _window(t, trolley, theta, window):
 
 
 def _highest_frequency(y, dt) -> float:
-    """Return the highest angular frequency whose power stands 20 dB over the noise."""
+    """Return the highest angular frequency whose power stands out of the noise.
+
+    Out of the noise: 20 dB over its floor, and no more than 60 dB under the strongest
+    peak, so that a record without noise (a simulation) is still decimated.
+    """
     f, power = scipy.signal.periodogram(y - y.mean(axis=0), fs=1.0 / dt,
                                         window='hann', axis=0)
     power = power.sum(axis=1)
@@ -424,7 +430,7 @@ def _highest_frequency(y, dt) -> float:
     floor = np.median(power[power.size // 2:])
     # 20 dB: the largest of some thousand bins of white noise stands about 10 dB over the
     # median, a well damped mode spreads its power over many bins.
-    strong = np.flatnonzero(power > 1e2 * max(floor, 1e-300))
+    strong = np.flatnonzero(power > max(1e2 * floor, 1e-6 * float(np.max(power)), 1e-300))
     strong = strong[strong > 0]
     if strong.size == 0:
         raise IdentifyError('record: no vibration stands out of the noise in the theta '
@@ -459,7 +465,8 @@ class _Fit:
 
 def _basis(t, omega, zeta) -> np.ndarray:
     """Return the (L, 2 n + 2) columns: a damped cos per mode, a damped sin per mode, 1, t."""
-    decay = np.exp(-np.outer(t, zeta * omega))
+    # Clipped so that a trial step of the search to a strongly negative zeta stays finite.
+    decay = np.exp(np.clip(-np.outer(t, zeta * omega), -700.0, 700.0))
     phase = np.outer(t, omega * _root(zeta))
     span = t[-1] if t[-1] > 0 else 1.0
     return np.column_stack([decay * np.cos(phase), decay * np.sin(phase),
@@ -553,11 +560,13 @@ def _era(t, y, order, top):
 
     dt = t[1] - t[0]
     samples = t.size
-    # Hankel matrix over the whole window: the more data in it, the less noise bias.
-    columns = samples // 2
-    rows = min(samples - 1 - columns, max(order, 2000 // y.shape[1]))  # bounded SVD cost
+    # The Hankel matrix spans the whole window in its columns (the more data in it, the
+    # less noise bias), and has few block rows: eigensys_realization computes the full
+    # left singular vectors, whose cost grows with the cube of the rows.
+    rows = min(max(order, HANKEL_ROWS // y.shape[1]), samples // 2)
+    columns = samples - 2 - rows
     data = (y - y.mean(axis=0)).T[:, None, :]
-    system, _ = control.eigensys_realization(data, order, m=rows, n=columns - 1)
+    system, _ = control.eigensys_realization(data, order, m=rows, n=columns)
     s = np.log(np.linalg.eigvals(system.A).astype(complex)) / dt
     s = s[s.imag > 0]
     omega = np.abs(s)

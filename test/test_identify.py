@@ -185,6 +185,7 @@ def test_soft_drive_creep_and_records_that_start_mid_response(start):
     assert mode.zeta == pytest.approx(truth.zeta[0], abs=DAMPING_TOLERANCE)
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, derandomize=True)
 @given(st.integers(1, 3), st.randoms(use_true_random=False))
 def test_random_modes_of_synthetic_free_responses(count, random):
