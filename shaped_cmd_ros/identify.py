@@ -376,6 +376,61 @@ def identify(record: Record, modes: int | None = None, window=None,
     """
     if modes is not None and (int(modes) != modes or modes < 1):
         raise IdentifyError(f'--modes: expected an integer >= 1, got {modes}')
+    signal = prepare(record, window, max_frequency)
+    tw, yw, top = signal.t, signal.y, signal.top
+    t0, t1 = signal.window
+    fit = _select(tw - tw[0], yw, modes, top)
+    result = _result(tw, yw, fit, (float(t0), float(t1)))
+    if modes is None:
+        # What the criterion kept but the fit cannot pin down, and that carries next to
+        # nothing, is noise or nonlinear distortion (harmonics, a drifting frequency).
+        keep = np.array([not (m.uncertain and m.share < NEGLIGIBLE_SHARE)
+                         for m in result.modes])
+        if 0 < np.count_nonzero(keep) < keep.size:
+            order = np.argsort(fit.omega)[keep]
+            fit = _fit(tw - tw[0], yw, fit.omega[order], fit.zeta[order], fit.weights)
+            result = _result(tw, yw, fit, result.window)
+    return result
+
+
+@dataclass(frozen=True, eq=False)
+class Signal:
+    """The analysed part of a record: uniform, windowed, decimated.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        (L,) uniform sample times [s].
+    y : numpy.ndarray
+        (L, N) cable angles [rad].
+    top : float
+        Highest frequency of interest [rad/s].
+    window : tuple of float
+        (start, end) of the window in the record [s].
+
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    top: float
+    window: tuple
+
+
+def prepare(record: Record, window=None, max_frequency: float | None = None) -> Signal:
+    """Return the free response of a record, ready for identification.
+
+    Steps 1 and 2 of the method (see the module): uniform samples, the window (given, or
+    from :func:`free_response_start`), and the decimation to about
+    :data:`SAMPLES_PER_PERIOD` samples per period of ``max_frequency`` (default: the
+    highest frequency that stands out of the noise in the spectrum).
+
+    Raises
+    ------
+    IdentifyError
+        For a window outside the record or too short, constant angles, or no vibration
+        above the noise.
+
+    """
     t, trolley, theta = uniform(record)
     t0, t1 = _window(t, trolley, theta, window)
     inside = (t >= t0) & (t <= t1)
@@ -391,18 +446,7 @@ def identify(record: Record, modes: int | None = None, window=None,
     if not (np.isfinite(top) and top > 0.0):
         raise IdentifyError(f'--max-frequency: expected a number > 0 rad/s, got {top}')
     tw, yw = _decimate(t, y, dt, top)
-    fit = _select(tw - tw[0], yw, modes, top)
-    result = _result(tw, yw, fit, (float(t0), float(t1)))
-    if modes is None:
-        # What the criterion kept but the fit cannot pin down, and that carries next to
-        # nothing, is noise or nonlinear distortion (harmonics, a drifting frequency).
-        keep = np.array([not (m.uncertain and m.share < NEGLIGIBLE_SHARE)
-                         for m in result.modes])
-        if 0 < np.count_nonzero(keep) < keep.size:
-            order = np.argsort(fit.omega)[keep]
-            fit = _fit(tw - tw[0], yw, fit.omega[order], fit.zeta[order], fit.weights)
-            result = _result(tw, yw, fit, result.window)
-    return result
+    return Signal(tw, yw, top, (float(t0), float(t1)))
 
 
 def _window(t, trolley, theta, window):
@@ -554,8 +598,27 @@ def _fit(t, y, omega, zeta, weights=None) -> _Fit:
                 problem.jacobian(solution.x), residual / weights, weights)
 
 
-def _era(t, y, order, top):
-    """Return ERA starting poles as (omega, zeta), strongest first."""
+def era_modes(t, y, order, top):
+    """Return the modes of an ERA model of the free response, strongest first.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (L,) uniform sample times [s].
+    y : numpy.ndarray
+        (L, N) free response of every channel.
+    order : int
+        Order of the ERA model (two states per mode).
+    top : float
+        Highest frequency of interest [rad/s]: poles above 1.5 times it are dropped.
+
+    Returns
+    -------
+    omega, zeta : numpy.ndarray
+        Natural frequencies [rad/s] and damping ratios of the oscillating poles in
+        :data:`ERA_ZETA`, ranked by the strength of a linear fit of their amplitudes.
+
+    """
     import control  # python-control imports slowly: only when identifying
 
     dt = t[1] - t[0]
@@ -615,7 +678,7 @@ def _select(t, y, modes, top) -> _Fit:
     # ERA order: two states per mode, plus room for the offsets and for noise poles.
     order = 2 * (MAX_MODES if modes is None else modes) + 6
     order = min(order, y.shape[1] * (t.size // 3))
-    omega, zeta = _era(t, y, order, top)
+    omega, zeta = era_modes(t, y, order, top)
     if omega.size == 0:
         raise IdentifyError('record: no oscillating mode found in the theta columns')
     if modes is not None:

@@ -8,7 +8,8 @@ Usage::
 With ``--csv`` the record is a file with the header ``t,trolley,theta_1,...,theta_N``
 (what ``plant_node`` publishes on ``joint_states``). Without it the node ``identify``
 commands a test move of ``--move`` metres on ``goal``, records ``joint_states`` until
-``--duration`` seconds after the trolley has arrived, and analyses that. The modes are
+``--duration`` seconds after the shaper's ``status`` says the move is over, and analyses
+that. The modes are
 printed as a table (``--json``: one JSON object); ``--yaml FILE`` writes a params file
 with a ``/**/shaper:`` section for ``--params-file``, holding the modes that are not
 flagged uncertain, with the suggested tolerances as comments.
@@ -57,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
                    help='live: test move from where the trolley stands [m] '
                    '(default: %(default)s)')
     p.add_argument('--duration', type=float, default=DEFAULT_DURATION, metavar='T',
-                   help='live: free response recorded after the trolley arrived [s] '
+                   help='live: free response recorded after the move [s] '
                    '(default: %(default)s)')
     return p
 
