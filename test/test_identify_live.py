@@ -17,7 +17,8 @@ DAMPING = [1e-4]
 
 
 @pytest.mark.slow
-def test_live_test_move_identifies_the_quintuple_rig(capsys, ros_context, spin_in_background):
+def test_live_test_move_identifies_the_quintuple_rig(capfd, ros_context, spin_in_background):
+    # capfd, not capsys: rclpy's events executor enables faulthandler on the real stderr.
     namespace = '/identify_live'
     shaper = ShaperNode(context=ros_context, namespace=namespace, parameter_overrides=[
         Parameter('method', value='torb'), Parameter('natural_frequencies', value=[4.713]),
@@ -29,7 +30,7 @@ def test_live_test_move_identifies_the_quintuple_rig(capsys, ros_context, spin_i
     spin_in_background(shaper.stream_node)
     code = cli.main(['--move', '0.05', '--duration', '6', '--json',
                      '--ros-args', '-r', f'__ns:={namespace}'])
-    out, err = capsys.readouterr()
+    out, err = capfd.readouterr()
     assert code == 0, err
     summary = json.loads(out)
     truth = linear_modes(Pendulum(MASSES, LENGTHS, joint_damping=DAMPING)).omega
