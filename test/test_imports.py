@@ -12,7 +12,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = 'shaped_cmd_ros'
 #: The ROS side: the nodes, the closed-loop harness and the tools that spin them. Every
 #: other module is the core and must import without rclpy.
-ROS_SIDE = ('shaped_cmd_ros.nodes', 'shaped_cmd_ros.harness', 'shaped_cmd_ros.cli.demo')
+ROS_SIDE = ('shaped_cmd_ros.nodes', 'shaped_cmd_ros.harness', 'shaped_cmd_ros.cli.demo',
+            'shaped_cmd_ros.cli.identify_live')
 
 
 def modules() -> dict:
