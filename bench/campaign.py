@@ -88,6 +88,7 @@ class Operator:
         return until is None
 
     def send(self, goal: float) -> None:
+        """Publish a goal [m]."""
         self.goal_pub.publish(self.Float64(data=float(goal)))
 
     def at_rest_at(self, goal: float) -> bool:
@@ -96,6 +97,7 @@ class Operator:
                 and abs(float(self.status.get('goal', 'nan')) - goal) < 1e-12)
 
     def close(self):
+        """Destroy the node, shut rclpy down."""
         import rclpy
 
         self.executor.shutdown()
@@ -104,9 +106,14 @@ class Operator:
 
 
 def start(exe: str, *args) -> subprocess.Popen:
+    """Start an executable, its log to a file.
+
+    A pipe that nobody reads fills up and blocks the node's logging, and with it the
+    node: rclpy writes the log holding the interpreter's lock.
+    """
+    log = open(Path(os.environ.get('TMPDIR', '/tmp')) / f'campaign_{exe}.log', 'a')
     return subprocess.Popen([str(LIB / exe), '--ros-args', '--params-file', str(PARAMS),
-                             *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+                             *args], stdout=subprocess.DEVNULL, stderr=log, text=True)
 
 
 def stop(proc: subprocess.Popen) -> None:
@@ -192,7 +199,8 @@ def sigstop(op: Operator) -> str:
     finally:
         stop(shaper)
     p = np.array([s[1] for s in op.setpoints[mark:]])
-    return (f'sigstop   0.5 s mid-move: largest step between setpoints {np.max(np.abs(np.diff(p))):.2e} m '
+    step = np.max(np.abs(np.diff(p)))
+    return (f'sigstop   0.5 s mid-move: largest step between setpoints {step:.2e} m '
             f'(0.3 m/s at 500 Hz: 6.0e-04 m a period)')
 
 
