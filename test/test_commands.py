@@ -137,3 +137,35 @@ def test_ill_posed_length_is_reported():
     modes = Modes(np.geomspace(1.0, 80.0, 20), 0.02)
     with pytest.raises(shape.SingularDesign, match='no shape meets'):
         unit_shape('pic', modes, 4.0)
+
+
+def test_peak_finds_an_interior_maximum_above_the_grid():
+    """Find a maximum between grid points that only its refinement sees.
+
+    The grid's highest point is the end s = 1 (value 1); the true maximum 1 + delta lies
+    midway between two grid points near s = 0.494 (the case that refining around the
+    grid's argmax alone missed). Peak and extrema to 1e-12 of the closed form.
+    """
+    from shaped_cmd_ros.commands.optimal import _check_grid
+
+    basis = pic.LegendreBasis(5)
+    grid = _check_grid(basis, 0)[0]
+    k = int(np.searchsorted(grid, 0.494))
+    s0, half = 0.5 * (grid[k - 1] + grid[k]), 0.5 * (grid[k] - grid[k - 1])
+    kappa = 1.5
+    delta = 0.5 * kappa * half ** 2       # the grid points beside s0 lie near 1 - delta
+    u1 = 1.0 - s0
+    beta = (kappa * u1 ** 2 - delta) / u1 ** 4   # q(1) = 1
+
+    def q(s):
+        u = np.asarray(s) - s0
+        return 1.0 + delta - kappa * u ** 2 + beta * u ** 4
+
+    x = np.linspace(-1.0, 1.0, 50)
+    g = shape.Shape(basis, np.polynomial.legendre.legfit(x, q(0.5 * (x + 1.0)), 4))
+    on_grid = np.abs(g(grid))
+    assert int(np.argmax(on_grid)) == grid.size - 1 and on_grid.max() < 1.0 + delta
+    assert g.peak() == pytest.approx(1.0 + delta, abs=1e-12)
+    low, high = g.extrema()
+    assert high == pytest.approx(1.0 + delta, abs=1e-12)
+    assert low == pytest.approx(1.0 + delta - kappa ** 2 / (4.0 * beta), abs=1e-12)

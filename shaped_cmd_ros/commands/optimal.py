@@ -85,9 +85,11 @@ S_CHECK_PER_TERM = 32
 #: Zoom refinement of a located maximum: each pass narrows its bracket 4-fold, so seven
 #: leave 6e-5 of the grid spacing, and the value is then exact to about 1e-10 relative
 #: (its error is quadratic in that of the location). Only the maxima within ZOOM_RANGE
-#: of the highest are refined: the grids (32 points per term, 20 per band node) are
-#: fine enough that none of the others can be the highest, and the others serve only as
-#: nodes.
+#: times the function's size of the highest are refined: the grids (32 points per term,
+#: 20 per band node) are fine enough that none of the others can be the highest (a grid
+#: point misses its maximum by at most max|y''| h^2 / 8, about 0.3 % of max|y| for the
+#: polynomials and harmonics of these bases by Bernstein's inequality), and the others
+#: serve only as nodes.
 ZOOM_POINTS = 9
 ZOOM_PASSES = 7
 ZOOM_RANGE = 0.02
@@ -163,7 +165,9 @@ def _local_maxima(value, grid: np.ndarray, y: np.ndarray):
 
     ``y`` is ``value(grid)``. A grid point counts when it is not below its neighbours
     (the ends have one; the last point of a flat top counts). Those within
-    :data:`ZOOM_RANGE` of the highest are refined by zooming: the bracket between the
+    :data:`ZOOM_RANGE` times the largest ``|y|`` of the highest are refined (an absolute
+    margin, since the grid's miss scales with the function's size, so that it also
+    serves values of either sign) by zooming: the bracket between the
     neighbours is resampled at :data:`ZOOM_POINTS` points and narrowed to the neighbours
     of the best one (within the grid's span), :data:`ZOOM_PASSES` times, all maxima in
     one call per pass.
@@ -176,7 +180,7 @@ def _local_maxima(value, grid: np.ndarray, y: np.ndarray):
     ends = [i for i in (0, n - 1) if y[i] >= y[1 if i == 0 else n - 2]]
     k = np.concatenate([interior, np.array(ends, dtype=int)])
     x, yx = grid[k], y[k]
-    top = np.flatnonzero(yx >= (1.0 - ZOOM_RANGE) * np.max(yx))
+    top = np.flatnonzero(yx >= np.max(yx) - ZOOM_RANGE * np.max(np.abs(y)))
     lo, hi = grid[np.maximum(k[top] - 1, 0)], grid[np.minimum(k[top] + 1, n - 1)]
     steps = np.linspace(0.0, 1.0, ZOOM_POINTS)
     rows = np.arange(top.size)
@@ -192,7 +196,7 @@ def _local_maxima(value, grid: np.ndarray, y: np.ndarray):
     return x, yx
 
 
-def shape_maxima(basis: Basis, coef: np.ndarray, order: int = 0):
+def shape_maxima(basis: Basis, coef: np.ndarray, order: int = 0, sign: int = 0):
     """Return the locations in s and the values of the local maxima of |g| (or |G|).
 
     Parameters
@@ -201,22 +205,28 @@ def shape_maxima(basis: Basis, coef: np.ndarray, order: int = 0):
     coef : numpy.ndarray
         Shape coefficients.
     order : int
-        0 for g, -1 for its integral G.
+        0 for g, -1 for its integral G, 1 and 2 for its derivatives.
+    sign : int
+        0 for the maxima of the absolute value, 1 for those of the value, -1 for those of
+        its negative (the minima, negated).
 
     Returns
     -------
     tuple of numpy.ndarray
-        Located on :data:`S_CHECK_PER_TERM` nodes per term and refined by zooming.
+        Located on :data:`S_CHECK_PER_TERM` nodes per term and refined by zooming; the
+        value of the highest is exact to about 1e-10 relative.
 
     """
     def value(s):
-        return np.abs(basis.vander(s, order) @ coef)
+        y = basis.vander(s, order) @ coef
+        return np.abs(y) if sign == 0 else sign * y
 
     grid, rows = _check_grid(basis, order)
-    return _local_maxima(value, grid, np.abs(rows @ coef))
+    y = rows @ coef
+    return _local_maxima(value, grid, np.abs(y) if sign == 0 else sign * y)
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=16)
 def _check_grid(basis: Basis, order: int):
     """Return the grid of :func:`shape_maxima` and the basis there: fixed per basis."""
     grid = _s_nodes(basis, S_CHECK_PER_TERM)

@@ -63,26 +63,24 @@ class Shape:
         return self.basis.evaluate(self.coefficients, s, order)
 
     def peak(self, order: int = 0) -> float:
-        """Return max |g| (or of its derivative/integrals) over [0, 1], to 1e-10 in s."""
-        return peak_abs(lambda s: self(s, order), self.basis.size + self.basis.bandwidth())
+        """Return max |g| (or of its derivative/integrals) over [0, 1], to about 1e-10.
 
+        Every local maximum of the grid that could be the highest is refined, so an
+        interior maximum between grid points is found even where a grid point at an end
+        is higher (see :func:`.optimal.shape_maxima`).
+        """
+        return float(np.max(self._maxima(order, 0)))
 
-def peak_abs(func, complexity: float) -> float:
-    """Return max |func(s)| over s in [0, 1].
+    def extrema(self, order: int = 0) -> tuple[float, float]:
+        """Return (min, max) of g (or of its derivative/integrals) over [0, 1], as :meth:`peak`."""
+        return -float(np.max(self._maxima(order, -1))), float(np.max(self._maxima(order, 1)))
 
-    A grid of about 32 points per basis function brackets the maximum, then a bounded
-    scalar search refines it (the relative error of the grid alone is O((pi/32)^2)).
-    """
-    from scipy.optimize import minimize_scalar
+    def _maxima(self, order: int, sign: int) -> np.ndarray:
+        # One mechanism for every continuous maximum of a shape, that of the LP designs'
+        # verification; imported here because that module builds on this one.
+        from .optimal import shape_maxima
 
-    n = int(32 * complexity) + 64
-    s = np.linspace(0.0, 1.0, n + 1)
-    y = np.abs(func(s))
-    k = int(np.argmax(y))
-    lo, hi = s[max(k - 1, 0)], s[min(k + 1, n)]
-    res = minimize_scalar(lambda x: -abs(float(func(np.array([x]))[0])), bounds=(lo, hi),
-                          method='bounded', options={'xatol': 1e-10})
-    return float(max(y[k], -res.fun))
+        return shape_maxima(self.basis, self.coefficients, order, sign)[1]
 
 
 def _quadrature(basis: Basis, mu: np.ndarray, weight_power: int):
