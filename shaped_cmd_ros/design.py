@@ -2,9 +2,9 @@
 
 The accelerate segment takes the machine from rest to the cruise velocity U in tau
 seconds. With ``command_length`` 0 tau is the shortest that keeps |f| within
-``max_acceleration`` (paper Sec. 4.1.1); U is ``max_velocity`` unless the shape's velocity
-overshoots its final value, in which case U is lowered so that the peak velocity is
-``max_velocity``.
+``max_acceleration`` (paper Sec. 4.1.1) and the velocity within ``max_velocity`` in both
+the accelerate and the decelerate segment (:func:`speed_ratio`); with an explicit tau whose
+velocity leaves that range, U is lowered so that the peak speed is ``max_velocity``.
 """
 
 from __future__ import annotations
@@ -64,8 +64,11 @@ class ShapedDesign:
 
     @property
     def peak_velocity(self) -> float:
-        """Return the largest velocity [m/s] during the segment (>= velocity)."""
-        return self.velocity * self.shape.peak(-1)
+        """Return the largest |v| [m/s] of the accelerate and decelerate segments.
+
+        That is ``velocity * speed_ratio(shape)`` (>= velocity), see :func:`speed_ratio`.
+        """
+        return self.velocity * speed_ratio(self.shape)
 
     @property
     def peak_jerk(self) -> float:
@@ -89,13 +92,33 @@ def unit_shape(method: str, modes: Modes, tau: float,
     return shape.solve_shape(basis, rows, conditions)
 
 
+def speed_ratio(g: shape.Shape) -> float:
+    """Return the largest |v| / U of a move's shaped segments: ``max(max G, 1 - min G)``.
+
+    G, the integral of g, is the accelerate segment's velocity over U; the decelerate
+    segment is -g, whose velocity is ``U (1 - G)``. So both stay within U exactly when
+    ``0 <= G <= 1``, and a shape with ``G < 0`` (the trolley backs up first) overshoots U
+    on the way down. The ratio is >= 1 (G(0) = 0, G(1) = 1); U = max_velocity / ratio
+    keeps both segments within max_velocity, and so does any velocity change between two
+    cruise velocities in [0, U] of one sign (retargeting): from V0 to V1 the velocity
+    ``V0 + (V1 - V0) G`` stays within ``U * ratio``.
+    """
+    low, high = g.extrema(-1)
+    return max(high, 1.0 - low)
+
+
+#: Velocity overshoot [fraction of U] that the shortest square design accepts (U is then
+#: lowered by as much, so the limit holds to the extrema's 1e-10).
+SPEED_SLACK = 1e-9
+
+
 def _peak_ratio(method, modes, tau, derivative_modes):
-    """Return (max|g|, max|G|, shape) at tau, with infinities where no shape exists."""
+    """Return (max|g|, speed_ratio, shape) at tau, with infinities where no shape exists."""
     try:
         g = unit_shape(method, modes, tau, derivative_modes)
     except shape.SingularDesign:
         return np.inf, np.inf, None
-    return g.peak(), g.peak(-1), g
+    return g.peak(), speed_ratio(g), g
 
 
 def scan_shortest(trial, lo: float, cap: float, rtol: float):
@@ -130,15 +153,15 @@ def shortest_tau(method: str, modes: Modes, velocity: float, max_acceleration: f
                  derivative_modes: Modes | None = None) -> float:
     """Return the shortest tau [s] whose segment of velocity change U stays within limits.
 
-    Within limits: |f| <= max_acceleration, and the velocity never exceeds U (a shape
-    whose velocity overshoots its final value would break max_velocity when U is the
-    cruise velocity). Scans tau up from the rigid-body bound U / a_max by
+    Within limits: |f| <= max_acceleration, and the velocity stays within [0, U] in the
+    accelerate and in the decelerate segment (:func:`speed_ratio` within 1 +
+    :data:`SPEED_SLACK`). Scans tau up from the rigid-body bound U / a_max by
     :data:`TAU_SCAN_RATIO`, then bisects the first bracket to :data:`TAU_RTOL`. The
     result is the feasible end of the bracket, so it never exceeds the limits.
     """
     def feasible(tau):
-        g_peak, v_peak, _ = _peak_ratio(method, modes, tau, derivative_modes)
-        return velocity * g_peak / tau <= max_acceleration and v_peak <= 1.0 + 1e-9
+        g_peak, speed, _ = _peak_ratio(method, modes, tau, derivative_modes)
+        return velocity * g_peak / tau <= max_acceleration and speed <= 1.0 + SPEED_SLACK
 
     rigid = velocity / max_acceleration
     found = scan_shortest(lambda tau: True if feasible(tau) else None, rigid,
@@ -169,8 +192,10 @@ def design_shaped(method: str, modes: Modes, max_velocity: float, max_accelerati
 
     Notes
     -----
-    With an explicit tau whose shape overshoots its final velocity, U is lowered to
-    ``max_velocity / overshoot`` so that the peak velocity is max_velocity.
+    U is ``max_velocity / speed_ratio`` (:func:`speed_ratio`): with an explicit tau whose
+    velocity G leaves [0, 1] (above 1 in the accelerate segment, below 0 and so above 1 in
+    the decelerate one), that lowers U so that the peak speed of either segment is
+    max_velocity; the shortest tau has a ratio within 1 + :data:`SPEED_SLACK`.
 
     Raises
     ------
@@ -181,13 +206,13 @@ def design_shaped(method: str, modes: Modes, max_velocity: float, max_accelerati
     """
     if command_length <= 0.0:
         tau = shortest_tau(method, modes, max_velocity, max_acceleration, derivative_modes)
-        return ShapedDesign(method, unit_shape(method, modes, tau, derivative_modes), tau,
-                            max_velocity, modes)
-    g_peak, v_peak, g = _peak_ratio(method, modes, command_length, derivative_modes)
+        g = unit_shape(method, modes, tau, derivative_modes)
+        return ShapedDesign(method, g, tau, max_velocity / speed_ratio(g), modes)
+    g_peak, speed, g = _peak_ratio(method, modes, command_length, derivative_modes)
     if g is None:
         raise DesignError(f'no {method} of command_length {command_length:g} s cancels '
                           'these modes (singular conditions); try a slightly different one')
-    velocity = max_velocity / max(1.0, v_peak)
+    velocity = max_velocity / speed
     need = velocity * g_peak / command_length
     if need > max_acceleration * (1.0 + 1e-9):
         tau_min = shortest_tau(method, modes, max_velocity, max_acceleration, derivative_modes)

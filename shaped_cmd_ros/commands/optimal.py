@@ -18,10 +18,12 @@ located on a dense grid and refined, and nodes are added where a bound is exceed
 exchange method) until the continuous check passes. A design is returned only after
 that check, so no grid decides a claim.
 
-The shape's velocity ``G(s)`` (the integral of g) is kept within 1 as well, so the cruise
-velocity U is ``max_velocity`` and is never overshot (an overshoot of up to
+The shape's velocity ``G(s)`` (the integral of g) is kept within [0, 1] as well: the
+accelerate segment's velocity is ``U G`` and the decelerate one's ``U (1 - G)``, so both
+stay within U, the cruise velocity, which is ``max_velocity`` (an overshoot of up to
 :data:`VELOCITY_SLACK` that the LP leaves lowers U by as much, as
-:func:`..design.design_shaped` does).
+:func:`..design.design_shaped` does; see :func:`..design.speed_ratio`). ``|G| <= 1``
+alone would let the decelerate segment reach ``U (1 - min G)``, up to 2 U.
 
 Each LP is well scaled (orthogonal bases, every row scaled to unit max norm) and solved
 by HiGHS (:func:`scipy.optimize.linprog`) over a working set of its rows (:func:`_lp`).
@@ -107,7 +109,7 @@ ACCELERATION_MARGIN = 1e-4
 #: residual_tolerance / limit: it costs the residual at most this fraction of the
 #: tolerance (see :func:`_most_robust`).
 TIE_BREAK = 1e-3
-#: Velocity overshoot [fraction of U] above which nodes are added for |G| <= 1, and up to
+#: Velocity overshoot [fraction of U] above which nodes are added for 0 <= G <= 1, and up to
 #: which U is lowered instead: above HiGHS's feasibility tolerance (1e-7 on the scaled
 #: rows), which a node's row may be off by.
 VELOCITY_SLACK = 2e-7
@@ -145,8 +147,9 @@ def _s_nodes(basis: Basis, per_term: int) -> np.ndarray:
     """Return ``per_term`` Chebyshev-Lobatto nodes per basis term on [0, 1].
 
     They crowd toward the ends, where polynomials oscillate fastest and where G must
-    reach 1 without overshoot: with g(1) = g'(1) = 0, ``G - 1`` goes as ``(1 - s)^3``
-    there, so between the last node and s = 1 it can hardly exceed 0.
+    leave 0 and reach 1 without overshoot: with g and g' zero at both ends, ``G`` goes as
+    ``s^3`` and ``G - 1`` as ``(1 - s)^3`` there, so between the last node and an end it
+    can hardly leave [0, 1].
     """
     n = per_term * basis.size
     return 0.5 - 0.5 * np.cos(np.pi * np.arange(n + 1) / n)
@@ -405,15 +408,20 @@ class _Exchange:
     guess: np.ndarray | None = None
 
     def s_rows(self, basis: Basis):
-        """Return the rows ``|g| <= t`` and ``|G| <= 1``, their right-hand side and groups.
+        """Return the rows ``|g| <= t`` and ``0 <= G <= 1``, their right-hand side and groups.
 
         The columns are the coefficients and t, the LP's bound on the peak |g|. The two
         rows of a node form a group (see :func:`_lp`).
         """
         vg, vv = basis.vander(self.s_g), basis.vander(self.s_v, -1)
+        # G(0) = 0 by definition: its row's rounding noise, scaled to unit norm by _lp,
+        # would be an arbitrary O(1) row against the bound G >= 0.
+        vv[self.s_v == 0.0] = 0.0
         rows = np.vstack([np.hstack([_pm(vg), -np.ones((2 * self.s_g.size, 1))]),
                           np.hstack([_pm(vv), np.zeros((2 * self.s_v.size, 1))])])
-        rhs = np.concatenate([np.zeros(2 * self.s_g.size), np.ones(2 * self.s_v.size)])
+        # G <= 1 and -G <= 0: the decelerate segment's velocity is U (1 - G).
+        rhs = np.concatenate([np.zeros(2 * self.s_g.size), np.ones(self.s_v.size),
+                              np.zeros(self.s_v.size)])
         groups = np.concatenate([np.tile(np.arange(self.s_g.size), 2),
                                  np.tile(self.s_g.size + np.arange(self.s_v.size), 2)])
         return rows, rhs, groups
@@ -423,23 +431,26 @@ class _Exchange:
         return 2 * (self.s_g.size + self.s_v.size)
 
     def check_s(self, basis: Basis, coef: np.ndarray, g_level: float):
-        """Return the continuous peaks of |g| and |G|, adding nodes where they exceed.
+        """Return the continuous peak |g| and speed ratio, adding nodes where they exceed.
 
-        Nodes go where |g| exceeds ``g_level`` and where |G| exceeds 1 by more than
-        :data:`VELOCITY_SLACK`.
+        The speed ratio is ``max(max G, 1 - min G)`` (:func:`..design.speed_ratio`), the
+        largest |v| / U of the accelerate and decelerate segments. Nodes go where |g|
+        exceeds ``g_level`` and where G leaves [0, 1] by more than :data:`VELOCITY_SLACK`.
         """
         at_g, g = shape_maxima(basis, coef)
-        at_v, v = shape_maxima(basis, coef, -1)
+        at_high, high = shape_maxima(basis, coef, -1, 1)
+        at_low, low = shape_maxima(basis, coef, -1, -1)   # -G: its maxima are G's minima
         self.s_g = np.union1d(self.s_g, at_g[g > g_level])
-        self.s_v = np.union1d(self.s_v, at_v[v > 1.0 + VELOCITY_SLACK])
-        return float(np.max(g)), float(np.max(v))
+        self.s_v = np.union1d(self.s_v, np.concatenate([at_high[high > 1.0 + VELOCITY_SLACK],
+                                                        at_low[low > VELOCITY_SLACK]]))
+        return float(np.max(g)), max(float(np.max(high)), 1.0 + float(np.max(low)))
 
 
 def _least_peak(basis: Basis, rows: np.ndarray, residual_count: int, limit: float,
                 state: _Exchange):
-    """Return (coefficients, peak |G|) meeting ``rows`` with peak |g| within ``limit``.
+    """Return (coefficients, speed ratio) meeting ``rows`` with peak |g| within ``limit``.
 
-    The LP minimises t subject to ``|g| <= t`` and ``|G| <= 1`` at the nodes and the
+    The LP minimises t subject to ``|g| <= t`` and ``0 <= G <= 1`` at the nodes and the
     equality ``rows``. Rounds stop once the decision is clear: when an LP's t (a lower
     bound on the least peak, its nodes being a subset of [0, 1]) exceeds ``limit``, or
     when the continuous peaks are within the limits (|g| within ``limit`` times the
@@ -485,7 +496,8 @@ def minimum_time(method: str, modes: Modes, max_velocity: float, max_acceleratio
     each mode, zero derivative for ``derivative_modes``, f and f' zero at both ends, unit
     integral) in a basis with ``excess`` more terms; of all such shapes the LP finds one
     of least peak |g| at each tau, and tau is the shortest at which that peak keeps |f|
-    within ``max_acceleration``. |G| <= 1 is imposed too, so that U = ``max_velocity``.
+    within ``max_acceleration``. ``0 <= G <= 1`` is imposed too, so that U =
+    ``max_velocity`` holds in the accelerate and the decelerate segment.
 
     Parameters
     ----------
@@ -598,7 +610,7 @@ def _robust_rows(basis: Basis, tau: float, bands: list[_Band], nodes: list[np.nd
 
 def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
                  bands: list[_Band], limit: float, tolerance: float, state: _Exchange):
-    """Return (coefficients, worst residual, peak |G|) of a shape within the spec at tau.
+    """Return (coefficients, worst residual, speed ratio) of a shape within the spec at tau.
 
     A small relaxation screens first: :data:`SCREEN_DIRECTIONS` directions with unit
     weight at a quarter of the band nodes, and |g| <= ``limit`` at
@@ -607,13 +619,13 @@ def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
 
     Then the LP minimises ``r + eps t`` subject to ``|<u_k, M Z / U>| <= r cos(pi / 2K)``
     at the band nodes (the polygon of :func:`polygon_directions`, which implies a
-    residual within r there), ``|g| <= t <= limit (1 - margin)`` and ``|G| <= 1`` at the
+    residual within r there), ``|g| <= t <= limit (1 - margin)`` and ``0 <= G <= 1`` at the
     s nodes, and the equalities ``eq_rows``. ``eps t`` (:data:`TIE_BREAK`) costs r at
     most 1e-3 of the tolerance and picks, of the shapes of least r, a gentle one: a
     vertex with |g| at the limit only where r needs it, whose continuous peak the
     nodes then hold. Each round verifies its solution: the residual maxima on grids
     :data:`VERIFY_DENSITY` times denser than the band nodes, refined
-    (:func:`band_maxima`), and the continuous peaks of |g| and |G|; where the spec is
+    (:func:`band_maxima`), and the continuous extrema of g and G; where the spec is
     exceeded, those maxima become nodes.
 
     Returns None for the coefficients, with a lower bound on the worst residual that any
@@ -688,7 +700,7 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
     (``tol = frequency_tolerance``, each mode independently); throughout its band the
     residual (:func:`.shape.normalised_amplitude`: over U / omega, 1 for an unshaped
     velocity step) stays within ``residual_tolerance``. The segment keeps
-    ``|f| <= max_acceleration``, ``|G| <= 1`` (U = ``max_velocity``), f and f' zero at
+    ``|f| <= max_acceleration``, ``0 <= G <= 1`` (U = ``max_velocity``), f and f' zero at
     both ends and the unit integral; ``derivative_modes`` get an exact zero residual and
     zero derivative (Eq. 17-18) on top.
 
