@@ -23,18 +23,33 @@ def sample_times(duration: float, rate: float) -> np.ndarray:
     return np.arange(n + 1) / rate
 
 
+def cruise_of(move: Move) -> float:
+    """Return the move's cruise speed [m/s]: the largest |v| where it switches segments.
+
+    For a shaped move that is the velocity between its accelerate and decelerate
+    segments: the planner's cruise velocity for a move long enough to reach it, |d| / tau
+    for a short one. A shape's overshoot inside a segment does not count, the peak of a
+    profile that only touches its top (TORB's triangle, a Ruckig phase boundary) does.
+    """
+    return float(np.max(np.abs(move.state[:, 1]))) if move.segments else 0.0
+
+
 def summarize(planner, move, modes: Modes, rate: float) -> dict:
     """Return the design summary of a move sampled at ``rate`` [Hz].
 
-    ``residual_percent`` is the worst design mode's residual after the whole move, in %
-    of what an unshaped velocity step of the move's peak velocity leaves (sampled
-    signal, actuator hold between samples): it includes the sampling error.
+    ``cruise_velocity`` is the move's own cruise speed (:func:`cruise_of`), which a short
+    move lowers below the planner's, ``design_cruise_velocity``; ``peak_velocity`` is the
+    largest sampled |v|. ``residual_percent`` is the worst design mode's residual after the
+    whole move, in % of what an unshaped velocity step of the cruise speed leaves (the
+    velocity change the move makes; sampled signal, actuator hold between samples): it
+    includes the sampling error.
     """
     t = sample_times(move.duration, rate)
     p, v, a = move.sample(t)
     jerk = np.abs(np.diff(a)) * rate
     peak_v = float(np.max(np.abs(v))) if t.size else 0.0
-    res = (residual(a, 1.0 / rate, modes, velocity=peak_v) if peak_v > 0.0
+    cruise = cruise_of(move)
+    res = (residual(a, 1.0 / rate, modes, velocity=cruise) if cruise > 0.0
            else np.zeros(len(modes)))
     return {
         'method': planner.method,
@@ -45,7 +60,8 @@ def summarize(planner, move, modes: Modes, rate: float) -> dict:
         'distance': move.end_position - move.position,
         'peak_acceleration': float(np.max(np.abs(a))) if t.size else 0.0,
         'peak_velocity': peak_v,
-        'cruise_velocity': peak_v,
+        'cruise_velocity': cruise,
+        'design_cruise_velocity': float(planner.cruise_velocity),
         'peak_jerk_sampled': float(np.max(jerk)) if jerk.size else 0.0,
         'residual_percent': float(100.0 * np.max(res)),
         'natural_frequencies': modes.omega.tolist(),

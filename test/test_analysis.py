@@ -1,7 +1,9 @@
 """Sensitivity analysis: the band function, the paper's figures, and design --compare."""
 
 import json
+import os
 
+import installed
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from shaped_cmd_ros.analysis import accelerate_part, band, sweep
 from shaped_cmd_ros.cli import design as design_cli
 from shaped_cmd_ros.commands import impulse
 from shaped_cmd_ros.commands.torb import TorbPlanner
-from shaped_cmd_ros.design import design_shaped
+from shaped_cmd_ros.design import design_shaped, speed_ratio
 from shaped_cmd_ros.modes import Modes, sloshing_modes
 from shaped_cmd_ros.move import ShapedPlanner
 from shaped_cmd_ros.plant.pendulum import Pendulum, linear_modes
@@ -54,10 +56,20 @@ def test_band_of_zv_matches_its_closed_form():
 
 def test_empty_band_and_span_edges():
     assert band(lambda r: np.full(np.shape(r), 0.5)).width == 0.0
-    assert band(lambda r: np.zeros(np.shape(r)), span=(0.7, 1.3)) == band(
-        lambda r: np.zeros(np.shape(r)), span=(0.7, 1.3))
     b = band(lambda r: np.zeros(np.shape(r)), span=(0.7, 1.3))
     assert (b.low, b.high) == (0.7, 1.3)
+
+
+def test_band_edges_of_a_known_curve():
+    """|r - 1| / 2 + 0.01 (r - 1)^2 crosses 5 % at 1 - 0.0998 and 1 + 0.0998: to 1e-5."""
+    def curve(r):
+        return 0.5 * np.abs(r - 1.0) + 0.01 * (r - 1.0) ** 2
+
+    edge = (-0.5 + np.sqrt(0.25 + 4 * 0.01 * 0.05)) / (2 * 0.01)
+    b = band(curve)
+    assert b.low == pytest.approx(1.0 - edge, abs=1e-5)
+    assert b.high == pytest.approx(1.0 + edge, abs=1e-5)
+    assert curve(np.array([b.low, b.high])).max() <= 0.05  # the edges are inside
 
 
 def rig_modes(factor):
@@ -141,7 +153,8 @@ def test_container_virtual_frequencies_widen_the_band_fig7b():
 
 def test_compare_lists_every_method(capsys):
     code = design_cli.main(['--compare', '--json', '--goal', '0.55', '--ros-args',
-                            '--params-file', 'config/quintuple_pendulum.yaml',
+                            '--params-file', os.path.join(installed.CONFIG,
+                                                          'quintuple_pendulum.yaml'),
                             '-p', 'max_jerk:=20.0'])
     rows = json.loads(capsys.readouterr().out)
     assert code == 0
@@ -160,6 +173,39 @@ def test_plots_are_written(tmp_path, capsys):
     for args in (['--plot', str(tmp_path / 'one.png')],
                  ['--compare', '--plot', str(tmp_path / 'all.png')]):
         assert design_cli.main(args + ['--goal', '0.3', '--ros-args', '--params-file',
-                                       'config/single_pendulum.yaml']) == 0
+                                       os.path.join(installed.CONFIG,
+                                                    'single_pendulum.yaml')]) == 0
     assert (tmp_path / 'one.png').stat().st_size > 10000
     assert (tmp_path / 'all.png').stat().st_size > 10000
+
+
+@pytest.mark.parametrize('distance', [10.0, 1.0])
+def test_summary_cruise_and_residual_are_those_of_the_move(distance):
+    """cruise_velocity is the move's cruise, residual_percent is over a step of it.
+
+    An explicit length whose velocity dips below zero (min G = -0.138) has its peak
+    speed (in the decelerate segment) 1.138 x its cruise velocity. With every mode 3 %
+    off, the move leaves ``V z (exp(lambda (tau + c)) - 1)`` in a mode (accelerate part z
+    per unit velocity change, cruise c), which the summary of the sampled move matches
+    to 1e-3 at 5 kHz, normalised by the cruise V and not by the peak.
+    """
+    from shaped_cmd_ros.analysis import summarize
+    from shaped_cmd_ros.commands.shape import normalised_amplitude, residual_rows
+
+    design_modes = Modes([1.0, 1.01, 3.0], 0.05)
+    d = design_shaped('pic', design_modes, 0.4, 4.6, command_length=5.75)
+    pl = ShapedPlanner('pic', d.shape, d.tau, d.velocity)
+    move = pl.plan(0.0, distance)
+    true = design_modes.scaled(1.03)
+    s = summarize(pl, move, true, 5000.0)
+    cruise = min(d.velocity, distance / d.tau)
+    assert s['cruise_velocity'] == pytest.approx(cruise, rel=1e-12)
+    assert s['design_cruise_velocity'] == d.velocity
+    # The peak is sampled at 5 kHz: below the exact one by max|a'| dt^2 / 8, ~1e-9.
+    assert s['peak_velocity'] == pytest.approx(cruise * speed_ratio(d.shape), rel=1e-6)
+    assert s['peak_velocity'] > 1.1 * cruise
+    z = residual_rows(d.shape.basis, true, d.tau) @ d.shape.coefficients
+    coast = move.duration - 2 * d.tau
+    left = normalised_amplitude(z * (np.exp(true.poles * (d.tau + coast)) - 1.0), true.zeta)
+    assert np.max(left) > 1e-3
+    assert s['residual_percent'] == pytest.approx(100.0 * np.max(left), rel=1e-3)

@@ -31,8 +31,20 @@ def test_json_summary(capsys, method):
         assert key in s
     assert s['method'] == method and s['goal'] == pytest.approx(0.55, abs=1e-12)
     assert s['peak_acceleration'] <= 0.9 and s['cruise_velocity'] <= 0.3 * (1 + 1e-12)
+    assert s['cruise_velocity'] == pytest.approx(0.3, rel=1e-9) == s['design_cruise_velocity']
     assert s['move_time'] == pytest.approx(2 * s['command_length'] + (0.55 - 0.3 * s[
         'command_length']) / 0.3, rel=1e-9)
+
+
+def test_json_cruise_of_a_short_move(capsys):
+    """A move too short to reach max_velocity cruises at distance / tau, and says so."""
+    code, out, _ = run(capsys, '--json', '--goal', '0.1', '--ros-args', '--params-file',
+                       QUINTUPLE)
+    s = json.loads(out)
+    assert code == 0
+    assert s['cruise_velocity'] == pytest.approx(0.1 / s['command_length'], rel=1e-12)
+    assert s['design_cruise_velocity'] == pytest.approx(0.3, rel=1e-9)
+    assert s['move_time'] == pytest.approx(2 * s['command_length'], rel=1e-12)
 
 
 def test_csv_starts_and_ends_at_rest(capsys, tmp_path):
