@@ -59,6 +59,8 @@ SHAPER_PARAMS = (
           0.0, math.inf),
     Param('command_length', 'double', 0.0,
           'tau of the accelerate and decelerate segments [s], 0: the shortest', 0.0, math.inf),
+    Param('max_command_length', 'double', 60.0,
+          'longest command length any design may use [s], > 0', 0.0, math.inf),
     Param('minimum_time', 'bool', False,
           'with command_length 0: shortest command using excess terms'),
     Param('derivative_modes', 'int[]', [],
@@ -150,6 +152,7 @@ class ShaperConfig:
     damping_ratios: tuple = (0.0,)
     max_jerk: float = 0.0
     command_length: float = 0.0
+    max_command_length: float = 60.0
     minimum_time: bool = False
     derivative_modes: tuple = ()
     extra_frequencies: tuple = ()
@@ -169,7 +172,7 @@ class ShaperConfig:
         if v['method'] not in METHODS:
             raise ConfigError('method', f"expected one of {', '.join(METHODS)}, "
                               f"got {v['method']!r}")
-        for name in ('max_acceleration', 'max_velocity'):
+        for name in ('max_acceleration', 'max_velocity', 'max_command_length'):
             if v[name] <= 0.0:
                 raise ConfigError(name, f'must be > 0, got {v[name]:g}')
         if v['residual_tolerance'] <= 0.0:
@@ -195,6 +198,9 @@ class ShaperConfig:
                                   f'{list(cfg.position_limits)}')
             if start_within_limits and not cfg.within_limits(cfg.initial_position):
                 raise ConfigError('initial_position', 'outside position_limits')
+        if cfg.command_length > cfg.max_command_length:
+            raise ConfigError('command_length', f'{cfg.command_length:g} s exceeds '
+                              f'max_command_length {cfg.max_command_length:g} s')
         if cfg.minimum_time and cfg.command_length > 0.0:
             raise ConfigError('minimum_time', 'needs command_length 0 (it chooses the length)')
         if cfg.minimum_time and cfg.frequency_tolerance > 0.0:

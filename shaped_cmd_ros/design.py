@@ -9,6 +9,7 @@ velocity leaves that range, U is lowered so that the peak speed is ``max_velocit
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,9 +22,18 @@ FAMILIES = {'pic': pic.basis_for, 'wic': wic.basis_for}
 #: Relative resolution of the shortest command length.
 TAU_RTOL = 1e-5
 #: Ratio between command lengths tried before bisection; a feasible window narrower than
-#: this between two infeasible lengths can be missed (none was seen in the tests).
+#: this between two infeasible lengths can be missed, which the fine scan below the
+#: result (:func:`scan_shortest`) makes up for.
 TAU_SCAN_RATIO = 1.04
-TAU_SCAN_MAX = 1e4
+#: The fine scan of :func:`shortest_tau`: every length ``U / a_max * TAU_FINE_RATIO^k``
+#: within TAU_FINE_SPAN (relative) below the result is tried, and again below any
+#: shorter one it finds. Many modes make the square system nearly singular, and the
+#: feasible lengths then come in windows as narrow as one step of 0.2 % (30 modes: 21.24
+#: s from the coarse scan, 17.77 s feasible).
+TAU_FINE_RATIO = 1.002
+TAU_FINE_SPAN = 0.15
+#: Default longest command length [s] of every design (``max_command_length``).
+MAX_COMMAND_LENGTH = 60.0
 
 
 class DesignError(ValueError):
@@ -121,15 +131,19 @@ def _peak_ratio(method, modes, tau, derivative_modes):
     return g.peak(), speed_ratio(g), g
 
 
-def scan_shortest(trial, lo: float, cap: float, rtol: float):
+def scan_shortest(trial, lo: float, cap: float, rtol: float, fine_span: float = 0.0):
     """Return (tau, trial(tau)) for the shortest tau in (lo, cap] where trial succeeds.
 
     ``trial(tau)`` returns None where tau is infeasible. tau is scanned up from ``lo`` by
-    :data:`TAU_SCAN_RATIO` (a feasible window narrower than that between two
-    infeasible lengths can be missed), then the
-    first bracket is bisected to ``rtol``; the result is its feasible end. Returns None
-    when no tau up to ``cap`` succeeds.
+    :data:`TAU_SCAN_RATIO`, then the first bracket is bisected to ``rtol``; the result is
+    its feasible end. With ``fine_span`` > 0, the lengths ``lo TAU_FINE_RATIO^k`` within
+    ``fine_span`` below the result are then tried from the lowest up; the first that
+    succeeds is bisected against the one below it and the fine scan repeats below the
+    new result. So no length of that grid within ``fine_span`` below the result
+    succeeds; a feasible window further below, with no feasible length of the grid in
+    between, can still be missed. Returns None when no tau up to ``cap`` succeeds.
     """
+    grid0 = lo
     hi = lo
     while True:
         hi = min(hi * TAU_SCAN_RATIO, cap)
@@ -139,6 +153,24 @@ def scan_shortest(trial, lo: float, cap: float, rtol: float):
         if hi >= cap:
             return None
         lo = hi
+    hi, found = _bisect(trial, lo, hi, found, rtol)
+    while fine_span > 0.0:
+        step = math.log(TAU_FINE_RATIO)
+        first = math.ceil(math.log(max(hi * (1.0 - fine_span), grid0) / grid0) / step)
+        last = math.floor(math.log(hi * (1.0 - rtol) / grid0) / step)
+        for k in range(max(first, 1), last + 1):
+            result = trial(grid0 * TAU_FINE_RATIO ** k)
+            if result is not None:
+                hi, found = _bisect(trial, grid0 * TAU_FINE_RATIO ** (k - 1),
+                                    grid0 * TAU_FINE_RATIO ** k, result, rtol)
+                break
+        else:
+            break
+    return hi, found
+
+
+def _bisect(trial, lo: float, hi: float, found, rtol: float):
+    """Return (tau, trial(tau)) at the feasible end of [lo, hi] bisected to ``rtol``."""
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
         result = trial(mid)
@@ -149,32 +181,53 @@ def scan_shortest(trial, lo: float, cap: float, rtol: float):
     return hi, found
 
 
+def check_command_cap(max_command_length: float, rigid: float) -> None:
+    """Raise DesignError unless ``max_command_length`` [s] exceeds U / a_max = ``rigid``."""
+    if not max_command_length > rigid:
+        raise DesignError(f'max_command_length {max_command_length:.4g} s is not above U / '
+                          f'a_max = {rigid:.4g} s, the shortest any command can be: raise '
+                          'it, max_acceleration, or lower max_velocity')
+
+
 def shortest_tau(method: str, modes: Modes, velocity: float, max_acceleration: float,
-                 derivative_modes: Modes | None = None) -> float:
+                 derivative_modes: Modes | None = None,
+                 max_command_length: float = MAX_COMMAND_LENGTH) -> float:
     """Return the shortest tau [s] whose segment of velocity change U stays within limits.
 
     Within limits: |f| <= max_acceleration, and the velocity stays within [0, U] in the
     accelerate and in the decelerate segment (:func:`speed_ratio` within 1 +
     :data:`SPEED_SLACK`). Scans tau up from the rigid-body bound U / a_max by
-    :data:`TAU_SCAN_RATIO`, then bisects the first bracket to :data:`TAU_RTOL`. The
-    result is the feasible end of the bracket, so it never exceeds the limits.
+    :data:`TAU_SCAN_RATIO` up to ``max_command_length``, bisects the first bracket to
+    :data:`TAU_RTOL`, then scans :data:`TAU_FINE_SPAN` below the result finely
+    (:func:`scan_shortest`). The result is the feasible end of a bracket, so it never
+    exceeds the limits.
     """
     def feasible(tau):
-        g_peak, speed, _ = _peak_ratio(method, modes, tau, derivative_modes)
-        return velocity * g_peak / tau <= max_acceleration and speed <= 1.0 + SPEED_SLACK
+        try:
+            g = unit_shape(method, modes, tau, derivative_modes)
+        except shape.SingularDesign:
+            return False
+        # The velocity's extrema only where the acceleration passes: most trials fail it.
+        return (velocity * g.peak() / tau <= max_acceleration
+                and speed_ratio(g) <= 1.0 + SPEED_SLACK)
 
     rigid = velocity / max_acceleration
+    check_command_cap(max_command_length, rigid)
     found = scan_shortest(lambda tau: True if feasible(tau) else None, rigid,
-                          TAU_SCAN_MAX * rigid, TAU_RTOL)
+                          max_command_length, TAU_RTOL, TAU_FINE_SPAN)
     if found is None:
-        raise DesignError(f'no command length up to {TAU_SCAN_MAX * rigid:.3g} s keeps the '
-                          f'{method} within max_acceleration {max_acceleration:g} m/s^2')
+        raise DesignError(f'no command length up to max_command_length '
+                          f'{max_command_length:g} s keeps the {method} within '
+                          f'max_acceleration {max_acceleration:g} m/s^2 and max_velocity: '
+                          'raise max_command_length or max_acceleration, lower '
+                          'max_velocity, or leave out the lowest modes')
     return found[0]
 
 
 def design_shaped(method: str, modes: Modes, max_velocity: float, max_acceleration: float,
                   command_length: float = 0.0,
-                  derivative_modes: Modes | None = None) -> ShapedDesign:
+                  derivative_modes: Modes | None = None,
+                  max_command_length: float = MAX_COMMAND_LENGTH) -> ShapedDesign:
     """Design the accelerate segment of a PIC or WIC move.
 
     Parameters
@@ -189,6 +242,8 @@ def design_shaped(method: str, modes: Modes, max_velocity: float, max_accelerati
         tau [s]; 0 for the shortest within both limits with U = max_velocity.
     derivative_modes : Modes, optional
         Modes that also get the zero-derivative constraints (Eq. 18).
+    max_command_length : float
+        Longest tau [s] allowed, explicit or searched.
 
     Notes
     -----
@@ -201,11 +256,16 @@ def design_shaped(method: str, modes: Modes, max_velocity: float, max_accelerati
     ------
     DesignError
         An explicit tau whose segment would exceed ``max_acceleration`` (the message
-        names the shortest admissible tau), or no admissible tau at all.
+        names the shortest admissible tau) or that exceeds ``max_command_length``, or no
+        admissible tau at all.
 
     """
+    if command_length > max_command_length:
+        raise DesignError(f'command_length {command_length:g} s exceeds max_command_length '
+                          f'{max_command_length:g} s: shorten it or raise max_command_length')
     if command_length <= 0.0:
-        tau = shortest_tau(method, modes, max_velocity, max_acceleration, derivative_modes)
+        tau = shortest_tau(method, modes, max_velocity, max_acceleration, derivative_modes,
+                           max_command_length)
         g = unit_shape(method, modes, tau, derivative_modes)
         return ShapedDesign(method, g, tau, max_velocity / speed_ratio(g), modes)
     g_peak, speed, g = _peak_ratio(method, modes, command_length, derivative_modes)
@@ -215,7 +275,8 @@ def design_shaped(method: str, modes: Modes, max_velocity: float, max_accelerati
     velocity = max_velocity / speed
     need = velocity * g_peak / command_length
     if need > max_acceleration * (1.0 + 1e-9):
-        tau_min = shortest_tau(method, modes, max_velocity, max_acceleration, derivative_modes)
+        tau_min = shortest_tau(method, modes, max_velocity, max_acceleration, derivative_modes,
+                               max_command_length)
         raise DesignError(
             f'command_length {command_length:g} s needs {need:.4g} m/s^2 > max_acceleration '
             f'{max_acceleration:g}; the shortest admissible command_length is {tau_min:.4f} s')
@@ -272,12 +333,14 @@ def make_planner(cfg):
     if cfg.minimum_time:
         from .commands import optimal  # it builds on this module
         d = optimal.minimum_time(cfg.method, design_modes, cfg.max_velocity,
-                                 cfg.max_acceleration, derivative)
+                                 cfg.max_acceleration, derivative,
+                                 max_command_length=cfg.max_command_length)
     elif cfg.frequency_tolerance > 0.0:
         from .commands import optimal
         d = optimal.robust(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
-                           cfg.frequency_tolerance, cfg.residual_tolerance, derivative)
+                           cfg.frequency_tolerance, cfg.residual_tolerance, derivative,
+                           max_command_length=cfg.max_command_length)
     else:
         d = design_shaped(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
-                          cfg.command_length, derivative)
+                          cfg.command_length, derivative, cfg.max_command_length)
     return ShapedPlanner(cfg.method, d.shape, d.tau, d.velocity)

@@ -9,10 +9,12 @@ from scipy.optimize import minimize_scalar
 from shaped_cmd_ros.config import ShaperConfig
 from shaped_cmd_ros.design import (
     SPEED_SLACK,
+    TAU_FINE_RATIO,
     TAU_RTOL,
     DesignError,
     design_shaped,
     make_planner,
+    scan_shortest,
     shortest_tau,
     speed_ratio,
     unit_shape,
@@ -24,6 +26,15 @@ RIG = Modes([4.71, 10.3, 17.4, 20.9, 30.6], 0.0)
 SLOSH = sloshing_modes(0.2, 0.02, 5, zeta=0.01)
 
 
+def admissible(method, modes, u, a_max, tau):
+    """Return True where the design's own test accepts tau (both limits, both segments)."""
+    try:
+        g = unit_shape(method, modes, tau)
+    except ValueError:  # no shape at all at this length
+        return False
+    return u * g.peak() / tau <= a_max and speed_ratio(g) <= 1.0 + SPEED_SLACK
+
+
 @pytest.mark.parametrize('method', ['pic', 'wic'])
 def test_shortest_tau_is_the_smallest_admissible(method):
     """Within a_max; 1e-4 shorter is not; and no shorter tau is admissible on a fine scan."""
@@ -33,11 +44,26 @@ def test_shortest_tau_is_the_smallest_admissible(method):
     shorter = tau * (1 - 1e-4)
     assert u * unit_shape(method, RIG, shorter).peak() / shorter > a_max
     for t in np.arange(u / a_max, tau * (1 - 1e-4), 0.002 * tau):
-        try:
-            assert u * unit_shape(method, RIG, t).peak() / t > a_max
-        except ValueError:  # no shape at all at this length: not admissible either
-            pass
-    assert TAU_RTOL <= 1e-4
+        assert not admissible(method, RIG, u, a_max, t)
+
+
+def test_many_modes_no_shorter_length_on_a_fine_scan():
+    """30 modes over two decades: a nearly singular square system (condition ~1e17).
+
+    Its feasible lengths come in windows as narrow as 0.2 %: the coarse scan and
+    bisection alone return 21.24 s, where 17.77 s is feasible. With the fine scan below
+    the result, no length of the 0.2 % grid from U / a_max up is admissible.
+    """
+    modes = Modes(np.geomspace(1.0, 100.0, 30), 0.02)
+    u, a_max = 0.3, 0.9
+    tau = shortest_tau('wic', modes, u, a_max)
+    assert admissible('wic', modes, u, a_max, tau)
+    coarse = scan_shortest(lambda t: admissible('wic', modes, u, a_max, t) or None,
+                           u / a_max, 60.0, TAU_RTOL)[0]
+    assert tau < 0.9 * coarse
+    grid = u / a_max * TAU_FINE_RATIO ** np.arange(1, 4000)
+    for t in grid[grid < tau * (1 - TAU_RTOL)]:
+        assert not admissible('wic', modes, u, a_max, t), t
 
 
 @pytest.mark.parametrize('method, paper, tol', [('pic', 1.12, 0.03), ('wic', 1.12, 0.01)])
@@ -231,5 +257,19 @@ def test_derivative_constraints_grow_the_basis_and_the_length():
 
 
 def test_unreachable_acceleration_is_an_error():
-    with pytest.raises(DesignError, match='no command length up to'):
+    with pytest.raises(DesignError, match='max_command_length 60 s is not above U / a_max'):
         shortest_tau('pic', RIG, 0.3, 1e-7)
+    with pytest.raises(DesignError, match='no command length up to max_command_length 2 s'):
+        shortest_tau('pic', RIG, 0.3, 0.2, max_command_length=2.0)
+
+
+@pytest.mark.parametrize('method', ['pic', 'wic'])
+def test_a_very_low_mode_is_refused_quickly_with_the_way_out(method):
+    """0.001 rad/s needs about 3300 s: refused within max_command_length (60 s)."""
+    with pytest.raises(DesignError, match='raise max_command_length'):
+        design_shaped(method, Modes([0.001]), 0.3, 0.9)
+    # The way out works: with max_command_length above its length, it designs.
+    long_enough = design_shaped(method, Modes([0.01]), 0.3, 0.9, max_command_length=600.0)
+    assert 60.0 < long_enough.tau <= 600.0
+    with pytest.raises(DesignError, match='exceeds max_command_length'):
+        design_shaped(method, RIG, 0.3, 0.9, command_length=70.0)

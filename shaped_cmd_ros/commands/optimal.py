@@ -41,10 +41,11 @@ from scipy.optimize import linprog
 
 from ..design import (
     FAMILIES,
+    MAX_COMMAND_LENGTH,
     TAU_RTOL,
-    TAU_SCAN_MAX,
     DesignError,
     ShapedDesign,
+    check_command_cap,
     scan_shortest,
 )
 from ..modes import Modes
@@ -74,8 +75,9 @@ BAND_NODES_MIN = 4
 BAND_NODES_PER_RAD = 1.0
 #: The band verification grid is this many times denser than the LP's band nodes.
 VERIFY_DENSITY = 20
-#: Default longest command length of :func:`robust`: ROBUST_CAP times the longer of
-#: U / a_max and the period of the lowest band frequency, but at most BAND_PHASE_MAX
+#: Longest command length that :func:`robust` searches (below max_command_length):
+#: ROBUST_CAP times the longer of U / a_max and the period of the lowest band frequency,
+#: but at most BAND_PHASE_MAX
 #: radians of the residual's phase across the widest band (what the grids resolve).
 ROBUST_CAP = 10.0
 BAND_PHASE_MAX = 400.0
@@ -489,7 +491,8 @@ def _conditions(modes: Modes, derivative_modes: Modes | None) -> int:
 
 def minimum_time(method: str, modes: Modes, max_velocity: float, max_acceleration: float,
                  derivative_modes: Modes | None = None,
-                 excess: int | None = None) -> ShapedDesign:
+                 excess: int | None = None,
+                 max_command_length: float = MAX_COMMAND_LENGTH) -> ShapedDesign:
     """Design the shortest PIC or WIC accelerate segment that cancels ``modes`` exactly.
 
     The shape meets every condition of :func:`..design.design_shaped` (zero residual of
@@ -512,6 +515,8 @@ def minimum_time(method: str, modes: Modes, max_velocity: float, max_acceleratio
     excess : int, optional
         Basis terms beyond the square design, >= 0 (even for the WIC); by default
         :data:`MINIMUM_TIME_EXCESS` of the method. 0 gives the square design.
+    max_command_length : float
+        Longest tau tried [s].
 
     Returns
     -------
@@ -520,13 +525,14 @@ def minimum_time(method: str, modes: Modes, max_velocity: float, max_acceleratio
         the continuous peak |f| (not only at the LP's nodes) is within
         ``max_acceleration``; ``velocity`` is ``max_velocity``, lowered only by a
         velocity overshoot below :data:`VELOCITY_SLACK`; tau is within :data:`..design.TAU_RTOL`
-        (relative) of the shortest such length on the scan of :func:`_shortest`.
+        (relative) of the shortest such length on the scan of
+        :func:`..design.scan_shortest`.
 
     Raises
     ------
     DesignError
-        For invalid arguments, or when no command length up to
-        :data:`..design.TAU_SCAN_MAX` times U / a_max meets the conditions.
+        For invalid arguments, or when no command length up to ``max_command_length``
+        meets the conditions.
 
     """
     _check_limits(max_velocity, max_acceleration)
@@ -542,11 +548,15 @@ def minimum_time(method: str, modes: Modes, max_velocity: float, max_acceleratio
         return None if coef is None else (coef, peak_v)
 
     rigid = max_velocity / max_acceleration
-    found = scan_shortest(trial, rigid, TAU_SCAN_MAX * rigid, TAU_RTOL)
+    check_command_cap(max_command_length, rigid)
+    found = scan_shortest(trial, rigid, max_command_length, TAU_RTOL)
     if found is None:
-        raise DesignError(f'no command length up to {TAU_SCAN_MAX * rigid:.3g} s lets a '
-                          f'{method} with {excess} excess terms cancel these modes within '
-                          f'max_acceleration {max_acceleration:g} m/s^2')
+        raise DesignError(f'no command length up to max_command_length '
+                          f'{max_command_length:g} s lets a {method} with {excess} excess '
+                          'terms cancel these modes within max_acceleration '
+                          f'{max_acceleration:g} m/s^2 and max_velocity: raise '
+                          'max_command_length or max_acceleration, lower max_velocity, or '
+                          'leave out the lowest modes')
     tau, (coef, peak_v) = found
     return ShapedDesign(method, Shape(basis, coef), tau, max_velocity / max(1.0, peak_v), modes)
 
@@ -693,7 +703,7 @@ def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
 def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: float,
            frequency_tolerance: float, residual_tolerance: float,
            derivative_modes: Modes | None = None, excess: int = ROBUST_EXCESS,
-           max_command_length: float | None = None) -> ShapedDesign:
+           max_command_length: float = MAX_COMMAND_LENGTH) -> ShapedDesign:
     """Design the shortest PIC or WIC accelerate segment that meets a robustness spec.
 
     Every mode ``omega_i`` may lie anywhere in ``omega_i [1 - tol, 1 + tol]``
@@ -720,10 +730,10 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
         Modes that also get the exact conditions of Eq. 17-18.
     excess : int
         Basis terms beyond the square design for ``modes``, >= 0 (even for the WIC).
-    max_command_length : float, optional
-        Longest tau tried [s]; by default :data:`ROBUST_CAP` times the longer of U / a_max
-        and the period of the lowest band frequency, but at most :data:`BAND_PHASE_MAX`
-        radians over the widest band.
+    max_command_length : float
+        Longest tau allowed [s]. The search stops earlier at :data:`ROBUST_CAP` times the
+        longer of U / a_max and the period of the lowest band frequency, and at
+        :data:`BAND_PHASE_MAX` radians over the widest band (what the grids resolve).
 
     Returns
     -------
@@ -743,7 +753,7 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
     ------
     DesignError
         For invalid arguments, or a spec that no command length up to
-        ``max_command_length`` meets; the message gives the least worst residual that the
+        the longest length searched meets; the message gives the least worst residual that the
         LP proves at the best length tried.
 
     """
@@ -758,12 +768,10 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
     bands = [_Band(w * (1.0 - frequency_tolerance), w * (1.0 + frequency_tolerance), z)
              for w, z in zip(modes.omega, modes.zeta, strict=True)]
     rigid = max_velocity / max_acceleration
-    cap = max_command_length or min(
-        ROBUST_CAP * max(rigid, 2.0 * np.pi / bands[0].lo),
-        BAND_PHASE_MAX / max(max(b.hi - b.lo for b in bands), 1e-300))
-    if cap <= rigid:
-        raise DesignError(f'max_command_length {cap:.3g} s is not above U / a_max = '
-                          f'{rigid:.3g} s, the shortest any command can be')
+    check_command_cap(max_command_length, rigid)
+    search = min(ROBUST_CAP * max(rigid, 2.0 * np.pi / bands[0].lo),
+                 BAND_PHASE_MAX / max(max(b.hi - b.lo for b in bands), 1e-300))
+    cap = min(max_command_length, search)
     state = _Exchange(_s_nodes(basis, S_NODES_PER_TERM), _s_nodes(basis, V_NODES_PER_TERM),
                       [np.zeros(0) for _ in bands])
     least = {'bound': np.inf, 'tau': cap}
@@ -783,13 +791,15 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
             return None
         return coef, peak_v
 
-    found = scan_shortest(trial, rigid, cap, ROBUST_TAU_RTOL)
+    found = None if cap <= rigid else scan_shortest(trial, rigid, cap, ROBUST_TAU_RTOL)
     if found is None:
+        # A longer max_command_length is a way out only where it, not the search, stopped.
+        longer = ', a longer max_command_length' if max_command_length < search else ''
         raise DesignError(
             f'no command length up to {cap:.3g} s keeps the residual of every mode within '
             f'residual_tolerance {residual_tolerance:g} over +-{frequency_tolerance:g} of '
             f'its frequency: the best length tried ({least["tau"]:.3g} s) leaves at least '
             f'{least["bound"]:.3g}. It needs residual_tolerance above that, a smaller '
-            'frequency_tolerance, a longer max_command_length or more excess terms')
+            f'frequency_tolerance{longer} or more excess terms')
     tau, (coef, peak_v) = found
     return ShapedDesign(method, Shape(basis, coef), tau, max_velocity / max(1.0, peak_v), modes)
