@@ -68,6 +68,9 @@ SHAPER_PARAMS = (
     Param('extra_frequencies', 'double[]', [], 'virtual design frequencies [rad/s]'),
     Param('frequency_tolerance', 'double', 0.0,
           'relative band over which every mode may be off (0.15 = +-15 %), 0: none', 0.0, 0.9),
+    Param('damping_tolerance', 'double', 0.0,
+          'absolute band on every damping ratio for the band design (0.02 = zeta +- 0.02), '
+          '0: none', 0.0, 0.99),
     Param('residual_tolerance', 'double', 0.05,
           'allowed residual of every mode over that of an unshaped velocity step [-]',
           0.0, 1.0),
@@ -157,6 +160,7 @@ class ShaperConfig:
     derivative_modes: tuple = ()
     extra_frequencies: tuple = ()
     frequency_tolerance: float = 0.0
+    damping_tolerance: float = 0.0
     residual_tolerance: float = 0.05
     initial_position: float = 0.0
     position_limits: tuple = field(default=())
@@ -203,14 +207,15 @@ class ShaperConfig:
                               f'max_command_length {cfg.max_command_length:g} s')
         if cfg.minimum_time and cfg.command_length > 0.0:
             raise ConfigError('minimum_time', 'needs command_length 0 (it chooses the length)')
-        if cfg.minimum_time and cfg.frequency_tolerance > 0.0:
-            raise ConfigError('minimum_time', 'cannot be combined with frequency_tolerance')
-        if cfg.frequency_tolerance > 0.0 and cfg.command_length > 0.0:
-            raise ConfigError('frequency_tolerance', 'needs command_length 0 (it chooses the '
-                              'length)')
-        if (cfg.minimum_time or cfg.frequency_tolerance > 0.0) and \
-                cfg.method not in ('pic', 'wic'):
-            name = 'minimum_time' if cfg.minimum_time else 'frequency_tolerance'
+        # The band design: a frequency band, a damping band, or both.
+        band = next((name for name in ('frequency_tolerance', 'damping_tolerance')
+                     if getattr(cfg, name) > 0.0), None)
+        if cfg.minimum_time and band:
+            raise ConfigError('minimum_time', f'cannot be combined with {band}')
+        if band and cfg.command_length > 0.0:
+            raise ConfigError(band, 'needs command_length 0 (it chooses the length)')
+        if (cfg.minimum_time or band) and cfg.method not in ('pic', 'wic'):
+            name = 'minimum_time' if cfg.minimum_time else band
             raise ConfigError(name, f"applies to the pic and wic methods, not {cfg.method!r}")
         return cfg
 

@@ -335,11 +335,12 @@ def make_planner(cfg):
         d = optimal.minimum_time(cfg.method, design_modes, cfg.max_velocity,
                                  cfg.max_acceleration, derivative,
                                  max_command_length=cfg.max_command_length)
-    elif cfg.frequency_tolerance > 0.0:
+    elif cfg.frequency_tolerance > 0.0 or cfg.damping_tolerance > 0.0:
         from .commands import optimal
         d = optimal.robust(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
                            cfg.frequency_tolerance, cfg.residual_tolerance, derivative,
-                           max_command_length=cfg.max_command_length)
+                           max_command_length=cfg.max_command_length,
+                           damping_tolerance=cfg.damping_tolerance)
     else:
         d = design_shaped(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
                           cfg.command_length, derivative, cfg.max_command_length)

@@ -24,7 +24,7 @@ def test_defaults_follow_the_interface():
         (500.0, 'pic', (0.0,), 0.0)
     assert (cfg.command_length, cfg.minimum_time, cfg.derivative_modes) == (0.0, False, ())
     assert (cfg.frequency_tolerance, cfg.residual_tolerance) == (0.0, 0.05)
-    assert cfg.max_command_length == 60.0
+    assert cfg.max_command_length == 60.0 and cfg.damping_tolerance == 0.0
     assert (cfg.initial_position, cfg.position_limits) == (0.0, ())
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
     assert {p.name for p in PLANT_PARAMS} == {'masses', 'lengths', 'gravity', 'joint_damping',
@@ -62,6 +62,11 @@ def test_integers_are_accepted_for_doubles():
     ({'minimum_time': True, 'method': 'ruckig'}, 'minimum_time', 'pic and wic'),
     ({'max_velocityy': 1.0}, 'max_velocityy', 'unknown parameter'),
     ({'max_command_length': 0.0}, 'max_command_length', 'must be > 0'),
+    ({'damping_tolerance': -0.1}, 'damping_tolerance', 'must be in'),
+    ({'damping_tolerance': 0.1, 'command_length': 1.0}, 'damping_tolerance',
+     'command_length 0'),
+    ({'damping_tolerance': 0.1, 'method': 'zv'}, 'damping_tolerance', 'pic and wic'),
+    ({'damping_tolerance': 0.1, 'minimum_time': True}, 'minimum_time', 'damping_tolerance'),
     ({'command_length': 61.0}, 'command_length', 'exceeds max_command_length 60 s'),
 ])
 def test_bad_shaper_values_name_the_parameter(change, name, words):

@@ -73,6 +73,18 @@ def test_minimum_time_and_band_designs_through_the_parameters(capsys, method):
     assert lengths['fast'] < 0.97 * lengths['plain'] < lengths['band']
 
 
+def test_damping_band_alone_through_the_parameters(capsys):
+    """damping_tolerance with frequency_tolerance 0 asks for the band design too."""
+    lengths = {}
+    for name, extra in (('plain', []), ('damped', ['-p', 'damping_tolerance:=0.05'])):
+        code, out, _ = run(capsys, '--json', '--ros-args', '--params-file', QUINTUPLE,
+                           '-p', 'method:=wic', *extra)
+        assert code == 0
+        lengths[name] = json.loads(out)['command_length']
+    # Measured: 1.0659 s against 1.1145 s: excess terms and 5 % instead of exact zeros.
+    assert lengths['damped'] < lengths['plain']
+
+
 def test_default_goal_is_one_metre_from_the_start(capsys):
     code, out, _ = run(capsys, '--json', '--ros-args', '--params-file', QUINTUPLE,
                        '-p', 'initial_position:=0.25')

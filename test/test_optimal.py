@@ -245,6 +245,57 @@ def test_robust_random_modes(omega, zeta, method, frequency_tolerance, residual_
     assert_segment_limits(design, V_MAX, A_MAX)
 
 
+# ---------------------------------------------------------------- damping band
+
+DAMPED = Modes(QUINTUPLE.omega, 0.05)
+
+
+def rectangle_worst(design, modes, frequency_tolerance, damping_tolerance, lines=41):
+    """Return the worst residual over every mode's (frequency, damping) rectangle.
+
+    ``lines`` damping ratios (the design verifies 13) times 2001 frequencies per mode.
+    """
+    worst = 0.0
+    for w, z in zip(modes.omega, modes.zeta, strict=True):
+        omega = (np.linspace(w * (1 - frequency_tolerance), w * (1 + frequency_tolerance),
+                             2001) if frequency_tolerance else np.array([w]))
+        for zk in np.linspace(max(z - damping_tolerance, 0.0), z + damping_tolerance, lines):
+            worst = max(worst, float(np.max(band_residual(design, omega, zk))))
+    return worst
+
+
+@functools.cache
+def damped_spec(method, frequency_tolerance, damping_tolerance):
+    return optimal.robust(method, DAMPED, V_MAX, A_MAX, frequency_tolerance, 0.05,
+                          damping_tolerance=damping_tolerance)
+
+
+@pytest.mark.parametrize('method, frequency_tolerance', [('pic', 0.05), ('wic', 0.05),
+                                                         ('pic', 0.0)])
+def test_damping_band_holds_over_the_rectangle(method, frequency_tolerance):
+    """Keep 5 % over the whole rectangle zeta 0.05 +- 0.05, checked on 41 damping lines.
+
+    Measured (tau [s]): PIC +-5 % 1.4120 against 1.1555 for the nominal damping alone,
+    which leaves 17.7 % in the rectangle; PIC with the damping band alone 1.1402.
+    """
+    design = damped_spec(method, frequency_tolerance, 0.05)
+    assert rectangle_worst(design, DAMPED, frequency_tolerance, 0.05) <= 0.05 * (1 + CLAIM)
+    assert_segment_limits(design, V_MAX, A_MAX)
+    if frequency_tolerance:
+        nominal = optimal.robust(method, DAMPED, V_MAX, A_MAX, frequency_tolerance, 0.05)
+        assert nominal.tau < design.tau
+        assert rectangle_worst(nominal, DAMPED, frequency_tolerance, 0.05, 11) > 0.1
+
+
+def test_damping_band_is_refused_with_its_reason():
+    with pytest.raises(DesignError, match=r'\+-0.3 of its damping ratio.*smaller '
+                                          r'frequency_tolerance or damping_tolerance'):
+        optimal.robust('pic', DAMPED, V_MAX, A_MAX, 0.1, 0.01, damping_tolerance=0.3,
+                       max_command_length=1.5)
+    with pytest.raises(DesignError, match='damping_tolerance must satisfy'):
+        optimal.robust('pic', DAMPED, V_MAX, A_MAX, 0.1, 0.05, damping_tolerance=-0.1)
+
+
 # ---------------------------------------------------------------- against ZVD
 
 # A ZVD-shaped rigid move of the quintuple pendulum: its accelerate part is the pulse

@@ -75,6 +75,14 @@ BAND_NODES_MIN = 4
 BAND_NODES_PER_RAD = 1.0
 #: The band verification grid is this many times denser than the LP's band nodes.
 VERIFY_DENSITY = 20
+#: With ``damping_tolerance``, the LP holds each mode's band at ZETA_LINES damping ratios
+#: evenly across [zeta - dz, zeta + dz] (clipped to [0, ZETA_MAX]), and every design is
+#: verified at ZETA_VERIFY_LINES of them (the LP's among them); a verification line that
+#: exceeds the tolerance joins the LP's. The residual varies smoothly with zeta: the
+#: kernel gains the factor ``exp(-omega tau dz (1 - s))``, which does not oscillate in s.
+ZETA_LINES = 3
+ZETA_VERIFY_LINES = 13
+ZETA_MAX = 0.99
 #: Longest command length that :func:`robust` searches (below max_command_length):
 #: ROBUST_CAP times the longer of U / a_max and the period of the lowest band frequency,
 #: but at most BAND_PHASE_MAX
@@ -619,7 +627,8 @@ def _robust_rows(basis: Basis, tau: float, bands: list[_Band], nodes: list[np.nd
 
 
 def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
-                 bands: list[_Band], limit: float, tolerance: float, state: _Exchange):
+                 bands: list[_Band], limit: float, tolerance: float, state: _Exchange,
+                 checks: list[_Band] = ()):
     """Return (coefficients, worst residual, speed ratio) of a shape within the spec at tau.
 
     A small relaxation screens first: :data:`SCREEN_DIRECTIONS` directions with unit
@@ -636,7 +645,10 @@ def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
     nodes then hold. Each round verifies its solution: the residual maxima on grids
     :data:`VERIFY_DENSITY` times denser than the band nodes, refined
     (:func:`band_maxima`), and the continuous extrema of g and G; where the spec is
-    exceeded, those maxima become nodes.
+    exceeded, those maxima become nodes. ``checks`` are further bands (damping lines
+    between those of ``bands``) that are verified in the same way; one that exceeds the
+    tolerance moves from ``checks`` to ``bands`` (with its maxima as nodes), for this and
+    every later trial: like the nodes, it only tightens the relaxation.
 
     Returns None for the coefficients, with a lower bound on the worst residual that any
     shape leaves at this tau (``inf`` when the limits leave no shape), once an LP's r
@@ -693,6 +705,14 @@ def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
         state.cuts = [np.union1d(cut, w[value > tolerance])
                       for cut, (w, value) in zip(state.cuts, found, strict=True)]
         worst = max(float(np.max(value)) for _, value in found)
+        for b in list(checks):
+            w, value = band_maxima(shape, tau, b.lo, b.hi, b.zeta,
+                                   VERIFY_DENSITY * b.count(tau))
+            worst = max(worst, float(np.max(value)))
+            if np.max(value) > tolerance:
+                checks.remove(b)
+                bands.append(b)
+                state.cuts.append(w[value > tolerance])
         peak_g, peak_v = state.check_s(basis, coef, x[-2] * (1.0 + 1e-12))
         if (worst <= tolerance and peak_v <= 1.0 + VELOCITY_SLACK
                 and peak_g <= limit * max(1.0, peak_v)):
@@ -703,13 +723,16 @@ def _most_robust(basis: Basis, eq_rows: np.ndarray, eq_count: int, tau: float,
 def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: float,
            frequency_tolerance: float, residual_tolerance: float,
            derivative_modes: Modes | None = None, excess: int = ROBUST_EXCESS,
-           max_command_length: float = MAX_COMMAND_LENGTH) -> ShapedDesign:
+           max_command_length: float = MAX_COMMAND_LENGTH,
+           damping_tolerance: float = 0.0) -> ShapedDesign:
     """Design the shortest PIC or WIC accelerate segment that meets a robustness spec.
 
     Every mode ``omega_i`` may lie anywhere in ``omega_i [1 - tol, 1 + tol]``
-    (``tol = frequency_tolerance``, each mode independently); throughout its band the
-    residual (:func:`.shape.normalised_amplitude`: over U / omega, 1 for an unshaped
-    velocity step) stays within ``residual_tolerance``. The segment keeps
+    (``tol = frequency_tolerance``, each mode independently), and its damping ratio
+    anywhere in ``[zeta_i - dz, zeta_i + dz]`` clipped to [0, :data:`ZETA_MAX`] (``dz =
+    damping_tolerance``); throughout that rectangle the residual
+    (:func:`.shape.normalised_amplitude`: over U / omega, 1 for an unshaped velocity step)
+    stays within ``residual_tolerance``. The segment keeps
     ``|f| <= max_acceleration``, ``0 <= G <= 1`` (U = ``max_velocity``), f and f' zero at
     both ends and the unit integral; ``derivative_modes`` get an exact zero residual and
     zero derivative (Eq. 17-18) on top.
@@ -734,6 +757,10 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
         Longest tau allowed [s]. The search stops earlier at :data:`ROBUST_CAP` times the
         longer of U / a_max and the period of the lowest band frequency, and at
         :data:`BAND_PHASE_MAX` radians over the widest band (what the grids resolve).
+    damping_tolerance : float
+        Absolute half-width of every damping band [-], 0 <= dz < 1; 0 for the nominal
+        damping alone. It may be used with ``frequency_tolerance`` 0 (a damping band
+        alone).
 
     Returns
     -------
@@ -742,7 +769,8 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
         rather than at rest. Verified before it is returned: the largest residual in
         each band, located on a grid :data:`VERIFY_DENSITY` times denser than the LP's
         band nodes and refined to its local maximum (to about 1e-10 relative), is within
-        ``residual_tolerance``; the continuous peak |f| is within ``max_acceleration``;
+        ``residual_tolerance``, at :data:`ZETA_VERIFY_LINES` damping ratios across each
+        damping band (not between them); the continuous peak |f| is within ``max_acceleration``;
         U is ``max_velocity`` but for a velocity overshoot below :data:`VELOCITY_SLACK`.
         tau is within
         :data:`ROBUST_TAU_RTOL` of the shortest verified length on the scan of
@@ -764,9 +792,25 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
     if not 0.0 < residual_tolerance < 1.0:
         raise DesignError('residual_tolerance must satisfy 0 < value < 1, '
                           f'got {residual_tolerance!r}')
+    if not 0.0 <= damping_tolerance < 1.0:
+        raise DesignError('damping_tolerance must satisfy 0 <= value < 1, '
+                          f'got {damping_tolerance!r}')
     basis = enlarged_basis(method, _conditions(modes, derivative_modes), excess)
-    bands = [_Band(w * (1.0 - frequency_tolerance), w * (1.0 + frequency_tolerance), z)
-             for w, z in zip(modes.omega, modes.zeta, strict=True)]
+
+    def lines(count):
+        """Return the bands of every mode at ``count`` damping ratios across its band."""
+        out = []
+        for w, z in zip(modes.omega, modes.zeta, strict=True):
+            zetas = np.unique(np.clip(np.linspace(z - damping_tolerance, z + damping_tolerance,
+                                                  count if damping_tolerance else 1),
+                                      0.0, max(z, ZETA_MAX)))
+            out += [_Band(w * (1.0 - frequency_tolerance), w * (1.0 + frequency_tolerance),
+                          float(zk)) for zk in zetas]
+        return out
+
+    bands = lines(ZETA_LINES)
+    checks = [b for b in lines(ZETA_VERIFY_LINES)
+              if not any(b.lo == c.lo and abs(b.zeta - c.zeta) <= 1e-12 for c in bands)]
     rigid = max_velocity / max_acceleration
     check_command_cap(max_command_length, rigid)
     search = min(ROBUST_CAP * max(rigid, 2.0 * np.pi / bands[0].lo),
@@ -784,7 +828,7 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
             eq_rows, eq_count = boundary_rows(basis), 0
         coef, worst, peak_v = _most_robust(basis, eq_rows, eq_count, tau, bands,
                                            max_acceleration * tau / max_velocity,
-                                           residual_tolerance, state)
+                                           residual_tolerance, state, checks)
         if coef is None:
             if worst < least['bound']:
                 least.update(bound=worst, tau=tau)
@@ -795,11 +839,14 @@ def robust(method: str, modes: Modes, max_velocity: float, max_acceleration: flo
     if found is None:
         # A longer max_command_length is a way out only where it, not the search, stopped.
         longer = ', a longer max_command_length' if max_command_length < search else ''
+        damping = (f' and +-{damping_tolerance:g} of its damping ratio'
+                   if damping_tolerance else '')
+        smaller_dz = ' or damping_tolerance' if damping_tolerance else ''
         raise DesignError(
             f'no command length up to {cap:.3g} s keeps the residual of every mode within '
             f'residual_tolerance {residual_tolerance:g} over +-{frequency_tolerance:g} of '
-            f'its frequency: the best length tried ({least["tau"]:.3g} s) leaves at least '
-            f'{least["bound"]:.3g}. It needs residual_tolerance above that, a smaller '
-            f'frequency_tolerance{longer} or more excess terms')
+            f'its frequency{damping}: the best length tried ({least["tau"]:.3g} s) leaves at '
+            f'least {least["bound"]:.3g}. It needs residual_tolerance above that, a smaller '
+            f'frequency_tolerance{smaller_dz}{longer} or more excess terms')
     tau, (coef, peak_v) = found
     return ShapedDesign(method, Shape(basis, coef), tau, max_velocity / max(1.0, peak_v), modes)
