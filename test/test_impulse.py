@@ -19,6 +19,7 @@ from shaped_cmd_ros.commands.impulse import (
     zv,
     zvd,
 )
+from shaped_cmd_ros.config import METHODS
 
 omegas = st.floats(0.5, 200.0)
 zetas = st.floats(0.0, 0.3)
@@ -64,8 +65,21 @@ def ei_zeros(shaper, omega, zeta):
     return found
 
 
-def test_registry():
-    assert SHAPERS == {"zv": zv, "zvd": zvd, "ei": ei}
+def test_every_impulse_method_is_registered_and_cancels_its_mode():
+    """The config's impulse methods are the registry's, each meeting its own definition.
+
+    make_planner sends every method but pic, wic, torb and ruckig to the registry. At its
+    design mode ZV and ZVD leave nothing, EI its vtol (5 % by default).
+    """
+    assert set(SHAPERS) == set(METHODS) - {"pic", "wic", "torb", "ruckig"}
+    left = {"zv": 0.0, "zvd": 0.0, "ei": 0.05}
+    for name, design in SHAPERS.items():
+        s = design(3.0, 0.05)
+        assert_unit_positive(s)
+        assert abs(residual(s, 3.0, 0.05) - left[name]) <= ZERO, name
+        one = multi_mode(name, [3.0], [0.05])
+        np.testing.assert_array_equal(one.amplitudes, s.amplitudes)
+        np.testing.assert_array_equal(one.times, s.times)
 
 
 def test_zv_undamped_known_values():
