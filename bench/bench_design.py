@@ -13,8 +13,12 @@ import numpy as np
 from ruckig import InputParameter, Ruckig, Trajectory
 
 from shaped_cmd_ros.commands import impulse
+from shaped_cmd_ros.commands.pic import FAMILY as PIC
+from shaped_cmd_ros.commands.wic import FAMILY as WIC
 from shaped_cmd_ros.design import design_shaped
 from shaped_cmd_ros.modes import Modes
+
+FAMILY = {PIC.name: PIC, WIC.name: WIC}
 
 CASES = {
     1: Modes([4.71], 0.0),
@@ -41,7 +45,7 @@ def ruckig_once():
 
 
 def main():
-    design_shaped('pic', CASES[1], V_MAX, A_MAX)  # imports and caches warm
+    design_shaped(PIC, CASES[1], V_MAX, A_MAX)  # imports and caches warm
     base_ruckig = median_time(ruckig_once, 200)
     print(f'{"modes":>5} {"method":>6} {"tau [s]":>8} {"shortest [ms]":>14} '
           f'{"fixed tau [ms]":>15} {"MMZV [ms]":>10} {"vs MMZV":>8} {"vs ruckig":>10}')
@@ -49,11 +53,12 @@ def main():
         mmzv = median_time(lambda m=modes: impulse.multi_mode(impulse.zv, m.omega, m.zeta), 20)
         for method in ('pic', 'wic'):
             repeat = 5 if n < 20 else 3
-            d = design_shaped(method, modes, V_MAX, A_MAX)
-            shortest = median_time(lambda m=modes, k=method: design_shaped(k, m, V_MAX, A_MAX),
+            d = design_shaped(FAMILY[method], modes, V_MAX, A_MAX)
+            family = FAMILY[method]
+            shortest = median_time(lambda m=modes, f=family: design_shaped(f, m, V_MAX, A_MAX),
                                    repeat)
-            fixed = median_time(lambda m=modes, k=method, t=d.tau:
-                                design_shaped(k, m, V_MAX, A_MAX, command_length=t), repeat)
+            fixed = median_time(lambda m=modes, f=family, t=d.tau:
+                                design_shaped(f, m, V_MAX, A_MAX, command_length=t), repeat)
             print(f'{n:5d} {method:>6} {d.tau:8.4f} {1e3 * shortest:14.1f} {1e3 * fixed:15.2f} '
                   f'{1e3 * mmzv:10.3f} {shortest / mmzv:8.0f} {shortest / base_ruckig:10.0f}')
     print(f'ruckig: one jerk-limited trajectory in {1e6 * base_ruckig:.1f} us')

@@ -69,6 +69,8 @@ SHAPER_PARAMS = (
           0.0, math.inf),
     Param('command_length', 'double', 0.0,
           'tau of the accelerate and decelerate segments [s], 0: the shortest', 0.0, math.inf),
+    Param('max_command_length', 'double', 60.0,
+          'longest command length any method may use [s]', above=0.0),
     Param('minimum_time', 'bool', False,
           'with command_length 0: shortest command using excess terms'),
     Param('derivative_modes', 'int[]', [],
@@ -76,6 +78,9 @@ SHAPER_PARAMS = (
     Param('extra_frequencies', 'double[]', [], 'virtual design frequencies [rad/s]'),
     Param('frequency_tolerance', 'double', 0.0,
           'relative band over which every mode may be off (0.15 = +-15 %), 0: none', 0.0, 0.9),
+    Param('damping_tolerance', 'double', 0.0,
+          'absolute band on every damping ratio for the band design (0.02 = zeta +- 0.02), '
+          '0: none', 0.0, 0.99),
     Param('residual_tolerance', 'double', 0.05,
           'allowed residual of every mode over that of an unshaped velocity step [-]',
           high=1.0, above=0.0),
@@ -237,10 +242,12 @@ class ShaperConfig:
     damping_ratios: tuple = (0.0,)
     max_jerk: float = 0.0
     command_length: float = 0.0
+    max_command_length: float = 60.0
     minimum_time: bool = False
     derivative_modes: tuple = ()
     extra_frequencies: tuple = ()
     frequency_tolerance: float = 0.0
+    damping_tolerance: float = 0.0
     residual_tolerance: float = 0.05
     initial_position: float = 0.0
     position_limits: tuple = field(default=())
@@ -297,13 +304,18 @@ class ShaperConfig:
                                   f'{list(cfg.position_limits)}')
             if start_within_limits and not cfg.within_limits(cfg.initial_position):
                 raise ConfigError('initial_position', 'outside position_limits')
+        if cfg.command_length > cfg.max_command_length:
+            raise ConfigError('command_length', f'{cfg.command_length:g} s exceeds '
+                              f'max_command_length {cfg.max_command_length:g} s')
         if cfg.minimum_time and cfg.command_length > 0.0:
             raise ConfigError('minimum_time', 'needs command_length 0 (it chooses the length)')
-        if cfg.minimum_time and cfg.frequency_tolerance > 0.0:
-            raise ConfigError('minimum_time', 'cannot be combined with frequency_tolerance')
-        if cfg.frequency_tolerance > 0.0 and cfg.command_length > 0.0:
-            raise ConfigError('frequency_tolerance', 'needs command_length 0 (it chooses the '
-                              'length)')
+        # The band design: a frequency band, a damping band, or both.
+        band = next((name for name in ('frequency_tolerance', 'damping_tolerance')
+                     if getattr(cfg, name) > 0.0), None)
+        if cfg.minimum_time and band:
+            raise ConfigError('minimum_time', f'cannot be combined with {band}')
+        if band and cfg.command_length > 0.0:
+            raise ConfigError(band, 'needs command_length 0 (it chooses the length)')
         return cfg
 
     def for_method(self, method: str) -> ShaperConfig:

@@ -10,7 +10,7 @@ interpolated (``foh``); either way the update over a step h is exact:
 so the state after the signal is a sum of samples times powers of exp(lambda h), computed
 here in one vectorised pass. The residual is the amplitude ``sqrt(q^2 + (q'/omega)^2)``
 of Eq. 17 once the signal has ended, as a fraction of U / omega, what an unshaped
-velocity step of the same U leaves (see ``INTERFACE.md``).
+velocity step of the same U leaves (the README's definition of residual vibration).
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from families import FAMILY, PIC, WIC
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -52,7 +53,7 @@ def _paper_pic(modes, tau, velocity):
 def test_pic_equals_the_papers_monomial_solution(modes):
     """Same polynomial as Eq. 9 (where the monomial system is still conditioned): 1e-8."""
     tau, velocity = 1.7, 0.3
-    g = unit_shape('pic', modes, tau)
+    g = unit_shape(PIC, modes, tau)
     t = np.linspace(0.0, tau, 301)
     ours = velocity / tau * g(t / tau)
     theirs = _paper_pic(modes, tau, velocity)(t)
@@ -61,8 +62,8 @@ def test_pic_equals_the_papers_monomial_solution(modes):
 
 def test_sizes_follow_the_paper():
     """PIC of order 2N + 4 (Eq. 9); WIC with N + 1 harmonics (Eq. 16)."""
-    assert unit_shape('pic', RIG, 1.2).basis.size == 2 * 5 + 5
-    assert unit_shape('wic', RIG, 1.2).basis.harmonics == 5 + 1
+    assert unit_shape(PIC, RIG, 1.2).basis.size == 2 * 5 + 5
+    assert unit_shape(WIC, RIG, 1.2).basis.harmonics == 5 + 1
 
 
 @pytest.mark.parametrize('method', ['pic', 'wic'])
@@ -70,7 +71,7 @@ def test_sizes_follow_the_paper():
 def test_end_conditions_integral_and_residual(method, modes):
     """f, f' zero at both ends to 1e-12 of the peak, unit integral, zero residual to 1e-12."""
     tau = 1.25
-    g = unit_shape(method, modes, tau)
+    g = unit_shape(FAMILY[method], modes, tau)
     peak = g.peak()
     for s in (0.0, 1.0):
         assert abs(g(np.array([s]))[0]) <= 1e-12 * peak
@@ -127,7 +128,7 @@ def test_twenty_modes_over_two_decades_stay_exact(low, ratios, zeta, periods, me
     assume(np.all(np.diff(omega) > 1e-3 * omega[1:]))
     modes = Modes(omega, zeta)
     tau = periods * 2 * np.pi / low
-    g = unit_shape(method, modes, tau)
+    g = unit_shape(FAMILY[method], modes, tau)
     r = continuous_residual(lambda t: g(t / tau) / tau, tau, modes, velocity=1.0)
     assert np.max(r) <= 1e-9
 
@@ -136,4 +137,36 @@ def test_ill_posed_length_is_reported():
     """Twenty modes in under one period of the lowest: no shape to rounding, a clear error."""
     modes = Modes(np.geomspace(1.0, 80.0, 20), 0.02)
     with pytest.raises(shape.SingularDesign, match='no shape meets'):
-        unit_shape('pic', modes, 4.0)
+        unit_shape(PIC, modes, 4.0)
+
+
+def test_peak_finds_an_interior_maximum_above_the_grid():
+    """Find a maximum between grid points that only its refinement sees.
+
+    The grid's highest point is the end s = 1 (value 1); the true maximum 1 + delta lies
+    midway between two grid points near s = 0.494 (the case that refining around the
+    grid's argmax alone missed). Peak and extrema to 1e-12 of the closed form.
+    """
+    from shaped_cmd_ros.commands.maxima import check_grid
+
+    basis = pic.LegendreBasis(5)
+    grid = check_grid(basis, 0)[0]
+    k = int(np.searchsorted(grid, 0.494))
+    s0, half = 0.5 * (grid[k - 1] + grid[k]), 0.5 * (grid[k] - grid[k - 1])
+    kappa = 1.5
+    delta = 0.5 * kappa * half ** 2       # the grid points beside s0 lie near 1 - delta
+    u1 = 1.0 - s0
+    beta = (kappa * u1 ** 2 - delta) / u1 ** 4   # q(1) = 1
+
+    def q(s):
+        u = np.asarray(s) - s0
+        return 1.0 + delta - kappa * u ** 2 + beta * u ** 4
+
+    x = np.linspace(-1.0, 1.0, 50)
+    g = shape.Shape(basis, np.polynomial.legendre.legfit(x, q(0.5 * (x + 1.0)), 4))
+    on_grid = np.abs(g(grid))
+    assert int(np.argmax(on_grid)) == grid.size - 1 and on_grid.max() < 1.0 + delta
+    assert g.peak() == pytest.approx(1.0 + delta, abs=1e-12)
+    low, high = g.extrema()
+    assert high == pytest.approx(1.0 + delta, abs=1e-12)
+    assert low == pytest.approx(1.0 + delta - kappa ** 2 / (4.0 * beta), abs=1e-12)

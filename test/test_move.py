@@ -4,6 +4,7 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
+from families import FAMILY
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,7 +24,7 @@ LIMIT = 1.0 + 1e-9
 
 @lru_cache(maxsize=None)
 def planner(method):
-    d = design_shaped(method, RIG, V_MAX, A_MAX)
+    d = design_shaped(FAMILY[method], RIG, V_MAX, A_MAX)
     return ShapedPlanner(method, d.shape, d.tau, d.velocity)
 
 

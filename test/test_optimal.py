@@ -10,15 +10,17 @@ import functools
 
 import numpy as np
 import pytest
+from families import FAMILY, PIC, WIC
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shaped_cmd_ros.commands import optimal
+from shaped_cmd_ros import optimal
 from shaped_cmd_ros.commands.impulse import multi_mode, zvd
 from shaped_cmd_ros.commands.impulse import residual as shaper_residual
 from shaped_cmd_ros.commands.shape import normalised_amplitude, residual_rows
 from shaped_cmd_ros.design import DesignError, design_shaped
 from shaped_cmd_ros.modes import Modes
+from shaped_cmd_ros.optimal import band
 from shaped_cmd_ros.residual import continuous_residual
 from shaped_cmd_ros.residual import residual as sampled_residual
 
@@ -30,7 +32,7 @@ V_MAX, A_MAX = 0.3, 0.9
 ZERO = 1e-9
 # Peaks: Shape.peak locates its maximum to 1e-10 in s, so the value to ~1e-18.
 PEAK = 1e-9
-# Velocity: U is lowered by at most optimal.VELOCITY_SLACK.
+# Velocity: U is lowered by at most lp.VELOCITY_SLACK.
 SPEED = 1e-6
 # A residual claim: the design verifies it to its zoom's ~1e-10; the independent
 # quadrature agrees with the design's rows to ~1e-13.
@@ -39,17 +41,17 @@ CLAIM = 1e-9
 
 @functools.cache
 def plain(method, modes=QUINTUPLE, v_max=V_MAX, a_max=A_MAX):
-    return design_shaped(method, modes, v_max, a_max)
+    return design_shaped(FAMILY[method], modes, v_max, a_max)
 
 
 @functools.cache
 def fastest(method, modes=QUINTUPLE, v_max=V_MAX, a_max=A_MAX, excess=None):
-    return optimal.minimum_time(method, modes, v_max, a_max, excess=excess)
+    return optimal.minimum_time(FAMILY[method], modes, v_max, a_max, excess=excess)
 
 
 @functools.cache
 def spec(method, frequency_tolerance, residual_tolerance):
-    return optimal.robust(method, QUINTUPLE, V_MAX, A_MAX, frequency_tolerance,
+    return optimal.robust(FAMILY[method], QUINTUPLE, V_MAX, A_MAX, frequency_tolerance,
                           residual_tolerance)
 
 
@@ -89,7 +91,7 @@ def assert_segment_limits(design, v_max, a_max):
 
 
 def test_polygon_is_inside_the_circle_and_around_its_inner_polygon():
-    u = optimal.polygon_directions(16)
+    u = band.polygon_directions(16)
     x = np.random.default_rng(0).standard_normal((10_000, 2))
     support = np.max(np.abs(x @ u.T), axis=1)
     norm = np.linalg.norm(x, axis=1)
@@ -100,7 +102,7 @@ def test_polygon_is_inside_the_circle_and_around_its_inner_polygon():
 @pytest.mark.parametrize('zeta', [0.0, 0.05, 0.4])
 def test_amplitude_map_is_the_normalised_amplitude(zeta):
     z = np.random.default_rng(1).standard_normal((100, 2)) @ np.array([1.0, 1j])
-    m = optimal.amplitude_map(zeta)
+    m = band.amplitude_map(zeta)
     np.testing.assert_allclose(np.linalg.norm(m @ np.array([z.real, z.imag]), axis=0),
                                normalised_amplitude(z, zeta), rtol=1e-14)
 
@@ -108,7 +110,7 @@ def test_amplitude_map_is_the_normalised_amplitude(zeta):
 def test_band_maxima_match_a_dense_grid():
     design = spec('pic', 0.1, 0.05)
     for w, z in zip(QUINTUPLE.omega, QUINTUPLE.zeta, strict=True):
-        at, value = optimal.band_maxima(design.shape, design.tau, 0.9 * w, 1.1 * w, z, 200)
+        at, value = band.band_maxima(design.shape, design.tau, 0.9 * w, 1.1 * w, z, 200)
         dense = band_residual(design, np.linspace(0.9 * w, 1.1 * w, 40_001), z)
         # Zooming lands on the maxima: never below the dense grid, above it by no more
         # than the grid's own miss (quadratic in its spacing).
@@ -119,15 +121,13 @@ def test_band_maxima_match_a_dense_grid():
 
 def test_invalid_arguments():
     with pytest.raises(DesignError, match='excess'):
-        optimal.minimum_time('wic', QUINTUPLE, V_MAX, A_MAX, excess=3)
-    with pytest.raises(DesignError, match='method'):
-        optimal.minimum_time('zvd', QUINTUPLE, V_MAX, A_MAX)
+        optimal.minimum_time(WIC, QUINTUPLE, V_MAX, A_MAX, excess=3)
     with pytest.raises(DesignError, match='max_acceleration'):
-        optimal.minimum_time('pic', QUINTUPLE, V_MAX, 0.0)
+        optimal.minimum_time(PIC, QUINTUPLE, V_MAX, 0.0)
     with pytest.raises(DesignError, match='frequency_tolerance'):
-        optimal.robust('pic', QUINTUPLE, V_MAX, A_MAX, 1.0, 0.05)
+        optimal.robust(PIC, QUINTUPLE, V_MAX, A_MAX, 1.0, 0.05)
     with pytest.raises(DesignError, match='residual_tolerance'):
-        optimal.robust('pic', QUINTUPLE, V_MAX, A_MAX, 0.1, 0.0)
+        optimal.robust(PIC, QUINTUPLE, V_MAX, A_MAX, 0.1, 0.0)
 
 
 # ---------------------------------------------------------------- minimum time
@@ -158,10 +158,10 @@ def test_more_excess_is_faster():
 
 def test_minimum_time_with_derivative_constraints():
     first = Modes(QUINTUPLE.omega[:1], 0.0)
-    design = optimal.minimum_time('pic', QUINTUPLE, V_MAX, A_MAX, derivative_modes=first)
+    design = optimal.minimum_time(PIC, QUINTUPLE, V_MAX, A_MAX, derivative_modes=first)
     assert np.all(independent_residual(design, QUINTUPLE) <= ZERO)
     assert_segment_limits(design, V_MAX, A_MAX)
-    assert design.tau < design_shaped('pic', QUINTUPLE, V_MAX, A_MAX,
+    assert design.tau < design_shaped(PIC, QUINTUPLE, V_MAX, A_MAX,
                                       derivative_modes=first).tau
     # Zero slope: a 1e-3 frequency error leaves O(1e-6) in the first mode, where the
     # design without the derivative rows leaves O(1e-3).
@@ -229,9 +229,9 @@ def test_impossible_spec_is_refused():
     # +-80 % reaches down to 0.94 rad/s; the longest length whose bands the grids
     # resolve is 8.2 s, and there the LP proves at least 4 % left.
     with pytest.raises(DesignError, match=r'no command length up to 8.17 s .* at least 0\.04'):
-        optimal.robust('pic', QUINTUPLE, V_MAX, 0.09, 0.8, 1e-4)
+        optimal.robust(PIC, QUINTUPLE, V_MAX, 0.09, 0.8, 1e-4)
     with pytest.raises(DesignError, match='residual_tolerance above that'):
-        optimal.robust('wic', QUINTUPLE, V_MAX, A_MAX, 0.1, 1e-4, max_command_length=2.0)
+        optimal.robust(WIC, QUINTUPLE, V_MAX, A_MAX, 0.1, 1e-4, max_command_length=2.0)
 
 
 @settings(max_examples=3, deadline=None, derandomize=True)
@@ -239,10 +239,61 @@ def test_impossible_spec_is_refused():
        st.sampled_from(['pic', 'wic']), st.floats(0.03, 0.15), st.floats(0.03, 0.1))
 def test_robust_random_modes(omega, zeta, method, frequency_tolerance, residual_tolerance):
     modes = Modes(omega, zeta)
-    design = optimal.robust(method, modes, V_MAX, A_MAX, frequency_tolerance,
+    design = optimal.robust(FAMILY[method], modes, V_MAX, A_MAX, frequency_tolerance,
                             residual_tolerance)
     assert_spec(design, modes, frequency_tolerance, residual_tolerance)
     assert_segment_limits(design, V_MAX, A_MAX)
+
+
+# ---------------------------------------------------------------- damping band
+
+DAMPED = Modes(QUINTUPLE.omega, 0.05)
+
+
+def rectangle_worst(design, modes, frequency_tolerance, damping_tolerance, lines=41):
+    """Return the worst residual over every mode's (frequency, damping) rectangle.
+
+    ``lines`` damping ratios (the design verifies 13) times 2001 frequencies per mode.
+    """
+    worst = 0.0
+    for w, z in zip(modes.omega, modes.zeta, strict=True):
+        omega = (np.linspace(w * (1 - frequency_tolerance), w * (1 + frequency_tolerance),
+                             2001) if frequency_tolerance else np.array([w]))
+        for zk in np.linspace(max(z - damping_tolerance, 0.0), z + damping_tolerance, lines):
+            worst = max(worst, float(np.max(band_residual(design, omega, zk))))
+    return worst
+
+
+@functools.cache
+def damped_spec(method, frequency_tolerance, damping_tolerance):
+    return optimal.robust(FAMILY[method], DAMPED, V_MAX, A_MAX, frequency_tolerance, 0.05,
+                          damping_tolerance=damping_tolerance)
+
+
+@pytest.mark.parametrize('method, frequency_tolerance', [('pic', 0.05), ('wic', 0.05),
+                                                         ('pic', 0.0)])
+def test_damping_band_holds_over_the_rectangle(method, frequency_tolerance):
+    """Keep 5 % over the whole rectangle zeta 0.05 +- 0.05, checked on 41 damping lines.
+
+    Measured (tau [s]): PIC +-5 % 1.4120 against 1.1555 for the nominal damping alone,
+    which leaves 17.7 % in the rectangle; PIC with the damping band alone 1.1402.
+    """
+    design = damped_spec(method, frequency_tolerance, 0.05)
+    assert rectangle_worst(design, DAMPED, frequency_tolerance, 0.05) <= 0.05 * (1 + CLAIM)
+    assert_segment_limits(design, V_MAX, A_MAX)
+    if frequency_tolerance:
+        nominal = optimal.robust(FAMILY[method], DAMPED, V_MAX, A_MAX, frequency_tolerance, 0.05)
+        assert nominal.tau < design.tau
+        assert rectangle_worst(nominal, DAMPED, frequency_tolerance, 0.05, 11) > 0.1
+
+
+def test_damping_band_is_refused_with_its_reason():
+    with pytest.raises(DesignError, match=r'\+-0.3 of its damping ratio.*smaller '
+                                          r'frequency_tolerance or damping_tolerance'):
+        optimal.robust(PIC, DAMPED, V_MAX, A_MAX, 0.1, 0.01, damping_tolerance=0.3,
+                       max_command_length=1.5)
+    with pytest.raises(DesignError, match='damping_tolerance must satisfy'):
+        optimal.robust(PIC, DAMPED, V_MAX, A_MAX, 0.1, 0.05, damping_tolerance=-0.1)
 
 
 # ---------------------------------------------------------------- against ZVD

@@ -14,6 +14,8 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import legendre as leg
 
+from .shape import Family
+
 
 @dataclass(frozen=True)
 class LegendreBasis:
@@ -59,3 +61,9 @@ def basis_for(conditions: int) -> LegendreBasis:
     and no derivative constraints, m = 2N + 4 as in Eq. 9.
     """
     return LegendreBasis(conditions + 5)
+
+
+#: tau falls steeply with the first few excess terms and slowly after (quintuple
+#: pendulum, tau [s] for excess 0/4/8/16/32: 1.093/1.050/1.043/1.030/1.020), while the
+#: design time grows with the basis (about 0.5 s at 8, 2.5 s at 32).
+FAMILY = Family('pic', basis_for, term_step=1, minimum_time_excess=8)

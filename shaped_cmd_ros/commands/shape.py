@@ -18,6 +18,7 @@ harmonics for the WIC), so every condition of the paper is one row of a linear s
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Protocol
@@ -25,6 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from ..modes import Modes
+from .maxima import shape_maxima
 
 
 class Basis(Protocol):
@@ -47,6 +49,31 @@ class Basis(Protocol):
         """Return the highest angular frequency in s of the basis [rad per unit s]."""
 
 
+@dataclass(frozen=True)
+class Family:
+    """A family of commands: its name, its basis, and how it takes excess terms.
+
+    Attributes
+    ----------
+    name : str
+        ``pic`` or ``wic``, for reports and messages.
+    basis_for : callable
+        ``basis_for(conditions) -> Basis``: the square basis for that many residual rows
+        (asked for more rows, it gives exactly the extra terms).
+    term_step : int
+        Excess terms come in multiples of this (a harmonic of the WIC is two terms).
+    minimum_time_excess : int
+        Default excess terms of the minimum-time design (see
+        :mod:`shaped_cmd_ros.optimal.minimum_time`).
+
+    """
+
+    name: str
+    basis_for: Callable[[int], Basis]
+    term_step: int = 1
+    minimum_time_excess: int = 0
+
+
 class SingularDesign(ValueError):
     """The conditions have no unique solution at this command length."""
 
@@ -63,26 +90,21 @@ class Shape:
         return self.basis.evaluate(self.coefficients, s, order)
 
     def peak(self, order: int = 0) -> float:
-        """Return max |g| (or of its derivative/integrals) over [0, 1], to 1e-10 in s."""
-        return peak_abs(lambda s: self(s, order), self.basis.size + self.basis.bandwidth())
+        """Return max |g| (or of its derivative/integrals) over [0, 1], to about 1e-10.
 
+        Every local maximum of the grid that could be the highest is refined, so an
+        interior maximum between grid points is found even where a grid point at an end
+        is higher (see :func:`.maxima.shape_maxima`).
+        """
+        return float(np.max(self._maxima(order, 0)))
 
-def peak_abs(func, complexity: float) -> float:
-    """Return max |func(s)| over s in [0, 1].
+    def extrema(self, order: int = 0) -> tuple[float, float]:
+        """Return (min, max) of g (or of its derivative/integrals) over [0, 1], as :meth:`peak`."""
+        return -float(np.max(self._maxima(order, -1))), float(np.max(self._maxima(order, 1)))
 
-    A grid of about 32 points per basis function brackets the maximum, then a bounded
-    scalar search refines it (the relative error of the grid alone is O((pi/32)^2)).
-    """
-    from scipy.optimize import minimize_scalar
-
-    n = int(32 * complexity) + 64
-    s = np.linspace(0.0, 1.0, n + 1)
-    y = np.abs(func(s))
-    k = int(np.argmax(y))
-    lo, hi = s[max(k - 1, 0)], s[min(k + 1, n)]
-    res = minimize_scalar(lambda x: -abs(float(func(np.array([x]))[0])), bounds=(lo, hi),
-                          method='bounded', options={'xatol': 1e-10})
-    return float(max(y[k], -res.fun))
+    def _maxima(self, order: int, sign: int) -> np.ndarray:
+        # One mechanism for every continuous maximum of a shape, the LP designs' too.
+        return shape_maxima(self.basis, self.coefficients, order, sign)[1]
 
 
 def _quadrature(basis: Basis, mu: np.ndarray, weight_power: int):
@@ -136,16 +158,6 @@ def residual_rows(basis: Basis, modes: Modes, tau: float, derivative: int = 0) -
     s, w = _quadrature(basis, mu, derivative)
     kernel = (1.0 - s) ** derivative * np.exp(np.outer(mu, 1.0 - s))   # (N, n)
     return (kernel * w) @ basis.vander(s)
-
-
-def residual_of(shape: Shape, modes: Modes, tau: float) -> np.ndarray:
-    """Return the residual amplitude of each mode over U / omega, as Eq. 17 and Eq. 6.
-
-    This evaluates the design equations; :mod:`shaped_cmd_ros.residual` is the
-    independent check on sampled signals.
-    """
-    z = residual_rows(shape.basis, modes, tau) @ shape.coefficients
-    return normalised_amplitude(z, modes.zeta)
 
 
 def normalised_amplitude(z: np.ndarray, zeta: np.ndarray) -> np.ndarray:

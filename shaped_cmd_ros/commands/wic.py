@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .shape import Family
+
 
 @dataclass(frozen=True)
 class FourierBasis:
@@ -69,3 +71,8 @@ def basis_for(conditions: int) -> FourierBasis:
     if conditions % 2:
         raise ValueError('the WIC needs an even number of residual conditions')
     return FourierBasis(conditions // 2 + 1)
+
+
+#: The WIC gains per excess term about half what the PIC does (quintuple pendulum, tau [s]
+#: for excess 0/4/8/16/32: 1.114/1.103/1.090/1.066/1.048).
+FAMILY = Family('wic', basis_for, term_step=2, minimum_time_excess=16)

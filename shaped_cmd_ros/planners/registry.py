@@ -11,14 +11,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..commands import impulse
+from ..commands import impulse, pic, wic
 from ..design import DesignError
 from . import ruckig, shaped, torb
 from .base import Planner
 
 #: The options of the shaped (PIC and WIC) designs: parameter names of ``shaper``.
 SHAPED_OPTIONS = frozenset({'command_length', 'minimum_time', 'frequency_tolerance',
-                            'residual_tolerance', 'derivative_modes', 'extra_frequencies'})
+                            'damping_tolerance', 'residual_tolerance', 'derivative_modes',
+                            'extra_frequencies'})
 
 
 @dataclass(frozen=True)
@@ -48,9 +49,9 @@ class Method:
 
 
 REGISTRY = {m.name: m for m in (
-    Method('pic', shaped.build, SHAPED_OPTIONS,
+    Method('pic', shaped.builder(pic.FAMILY), SHAPED_OPTIONS,
            'Polynomial Input Command, zero residual in every design mode'),
-    Method('wic', shaped.build, SHAPED_OPTIONS,
+    Method('wic', shaped.builder(wic.FAMILY), SHAPED_OPTIONS,
            'Waveform Input Command, zero residual in every design mode'),
     Method('torb', torb.build, summary='time-optimal rigid-body move, unshaped reference'),
     Method('zv', torb.shaped_by(impulse.zv), summary='TORB with a ZV shaper per mode (MMZV)'),
@@ -75,6 +76,9 @@ def taking(option: str) -> list[str]:
 def make_planner(cfg) -> Planner:
     """Return the planner that a validated configuration asks for.
 
+    Every method's command length is held to ``max_command_length`` (the shaped designs
+    search no further; an impulse shaper of a slow mode is refused here).
+
     Raises
     ------
     DesignError
@@ -85,4 +89,10 @@ def make_planner(cfg) -> Planner:
     if method is None:
         raise DesignError(f'unknown method {cfg.method!r}; expected one of '
                           + ', '.join(METHODS))
-    return method.build(cfg)
+    planner = method.build(cfg)
+    if planner.command_length > cfg.max_command_length:
+        raise DesignError(f'{cfg.method} needs a command length of '
+                          f'{planner.command_length:.4g} s > max_command_length '
+                          f'{cfg.max_command_length:g} s: raise max_command_length, or '
+                          'check natural_frequencies (the slowest mode sets the length)')
+    return planner

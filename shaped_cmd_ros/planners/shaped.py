@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..commands.shape import Shape
+from .. import optimal
+from ..commands.shape import Family, Shape
 from ..design import DesignError, design_shaped
 from ..modes import Modes
 from ..move import Move, PolySegment, ShapedSegment
@@ -128,8 +129,16 @@ def virtual_modes(cfg) -> Modes | None:
     return Modes(cfg.extra_frequencies, modes.zeta[near])
 
 
-def build(cfg) -> ShapedPlanner:
-    """Return the PIC or WIC planner of a :class:`~shaped_cmd_ros.config.ShaperConfig`.
+def builder(family: Family):
+    """Return ``build(cfg) -> ShapedPlanner`` for the commands of ``family``."""
+    def build_family(cfg) -> ShapedPlanner:
+        return build(family, cfg)
+
+    return build_family
+
+
+def build(family: Family, cfg) -> ShapedPlanner:
+    """Return the planner of a :class:`~shaped_cmd_ros.config.ShaperConfig` for ``family``.
 
     Raises
     ------
@@ -147,14 +156,15 @@ def build(cfg) -> ShapedPlanner:
                         modes.zeta[[k - 1 for k in cfg.derivative_modes]])
                   if cfg.derivative_modes else None)
     if cfg.minimum_time:
-        from ..commands import optimal
-        d = optimal.minimum_time(cfg.method, design_modes, cfg.max_velocity,
-                                 cfg.max_acceleration, derivative)
-    elif cfg.frequency_tolerance > 0.0:
-        from ..commands import optimal
-        d = optimal.robust(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
-                           cfg.frequency_tolerance, cfg.residual_tolerance, derivative)
+        d = optimal.minimum_time(family, design_modes, cfg.max_velocity,
+                                 cfg.max_acceleration, derivative,
+                                 max_command_length=cfg.max_command_length)
+    elif cfg.frequency_tolerance > 0.0 or cfg.damping_tolerance > 0.0:
+        d = optimal.robust(family, design_modes, cfg.max_velocity, cfg.max_acceleration,
+                           cfg.frequency_tolerance, cfg.residual_tolerance, derivative,
+                           max_command_length=cfg.max_command_length,
+                           damping_tolerance=cfg.damping_tolerance)
     else:
-        d = design_shaped(cfg.method, design_modes, cfg.max_velocity, cfg.max_acceleration,
-                          cfg.command_length, derivative)
-    return ShapedPlanner(cfg.method, d.shape, d.tau, d.velocity)
+        d = design_shaped(family, design_modes, cfg.max_velocity, cfg.max_acceleration,
+                          cfg.command_length, derivative, cfg.max_command_length)
+    return ShapedPlanner(family.name, d.shape, d.tau, d.velocity)
