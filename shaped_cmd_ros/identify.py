@@ -57,10 +57,13 @@ SAMPLES_PER_PERIOD = 10.0
 #: Fewest samples that the decimation leaves: a slow mode alone does not need ten
 #: samples per period, but ERA and the split fits need a few hundred samples.
 DECIMATED_SAMPLES = 256
-#: Trolley acceleration that still counts as forcing: this fraction of the move's peak
-#: acceleration, and at least this fraction of g times the largest swing. The second
-#: keeps a creeping trolley (soft drive) or noise from counting as a move in a record
-#: that holds only the free response.
+#: Trolley acceleration that still counts as forcing, as a fraction of g times the largest
+#: swing: a trolley accelerating at a leans the pendulum quasi-statically by a / g, so
+#: this bounds that bias of the free-response model relative to the swing, whatever the
+#: move's peak acceleration was (a servo's peak at TORB's corners is five times the
+#: setpoint's, and 5 % of it would leave a lean of half the swing in the window). A
+#: creeping trolley (soft drive) or a record that holds only the free response is
+#: judged by the same physical bound.
 FORCING_FRACTION = 0.05
 #: Smoothing span of the trolley's acceleration [s].
 ACCELERATION_SPAN = 0.05
@@ -313,9 +316,18 @@ def free_response_start(t, trolley, theta) -> float:
 
     The forcing is the trolley's acceleration, estimated by a Savitzky-Golay second
     derivative over :data:`ACCELERATION_SPAN`. A sample is forced while that exceeds
-    :data:`FORCING_FRACTION` of the peak and of g times the largest swing; the free
-    response starts half a smoothing span after the last forced sample. A record with
-    no forced sample (it began after the move) starts at ``t[0]``.
+    :data:`FORCING_FRACTION` of g times the largest swing; the free response starts
+    half a smoothing span after the last forced sample. A record with no forced sample
+    (it began after the move) starts at ``t[0]``.
+
+    A servo-driven trolley is part of the modes: the payload pulls it to and fro, so it
+    keeps accelerating in step with the swing after the move (on the 12 m crane of
+    config/servo_pendulum.yaml by 6 % of g times the swing angle, over the bound above).
+    That part is no forcing. It is what the angles and their rates explain linearly over
+    the free response (each mode is a fixed combination of theta and theta' in every
+    channel); so the acceleration left after a least-squares fit on them, from a first
+    estimate of the start on (which errs late, never early), is tested again. Forcing
+    during the move is not explained by it: the angles lag the trolley there.
 
     Parameters
     ----------
@@ -336,13 +348,27 @@ def free_response_start(t, trolley, theta) -> float:
     span = max(7, 2 * int(round(0.5 * ACCELERATION_SPAN / dt)) + 1)
     if span >= t.size:
         return float(t[0])
-    acceleration = np.abs(scipy.signal.savgol_filter(trolley, span, 2, deriv=2, delta=dt))
+    acceleration = scipy.signal.savgol_filter(trolley, span, 2, deriv=2, delta=dt)
     swing = float(np.max(np.ptp(theta, axis=0))) / 2.0
-    threshold = FORCING_FRACTION * max(float(np.max(acceleration)), GRAVITY * swing)
+    start = _last_forced(acceleration, swing, span)
+    # The swing-coupled part, fitted over the free part of the first estimate (at least
+    # the last quarter of the record, so that the fit has samples to stand on).
+    rate = scipy.signal.savgol_filter(theta, span, 2, deriv=1, delta=dt, axis=0)
+    basis = np.column_stack([theta, rate, np.ones_like(t)])
+    free = slice(min(start, 3 * t.size // 4), None)
+    coefficients = scipy.linalg.lstsq(basis[free], acceleration[free])[0]
+    start = _last_forced(acceleration - basis @ coefficients, swing, span)
+    return float(t[start])
+
+
+def _last_forced(acceleration, swing: float, span: int) -> int:
+    """Return the index half a span after the last forced sample (0 if none is)."""
+    acceleration = np.abs(acceleration)
+    threshold = FORCING_FRACTION * GRAVITY * swing
     forced = np.flatnonzero(acceleration > threshold)
     if forced.size == 0:
-        return float(t[0])
-    return float(t[min(forced[-1] + span // 2, t.size - 1)])
+        return 0
+    return min(forced[-1] + span // 2, acceleration.size - 1)
 
 
 def identify(record: Record, modes: int | None = None, window=None,
