@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from rclpy.experimental import EventsExecutor
@@ -32,6 +31,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from .config import PlantConfig, ShaperConfig
 from .nodes.plant import PlantNode
 from .nodes.shaper import ShaperNode
+from .runs import Run, swing_after
 
 #: Default swing window after the move [s]: 1.5 periods of the slowest mode of the
 #: quintuple rig (4.71 rad/s), so every mode shows its amplitude, and seven methods
@@ -42,46 +42,6 @@ CONNECT_TIMEOUT = 10.0
 # Every joint_states message is one plant step: a queue of a few hundred milliseconds of
 # them survives a stalled callback without losing any.
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-@dataclass(frozen=True)
-class Run:
-    """One closed-loop move, as the plant reported it.
-
-    Attributes
-    ----------
-    method : str
-        The shaper's method.
-    move_time : float
-        Duration of the planned move [s].
-    t : numpy.ndarray
-        (K,) time from the start of the move [s] (``header.stamp`` of joint_states).
-    position : numpy.ndarray
-        (K,) trolley position [m].
-    theta : numpy.ndarray
-        (K, N) cable angles [rad], top to bottom.
-    peak_acceleration : float
-        Largest |acceleration| of the setpoints the plant received [m/s^2]: the input
-        of the pendulum (the trolley's recorded velocity also holds the ideal drive's
-        corrections onto each setpoint, which the pendulum never feels).
-    swing : float
-        Max |theta_i| over every cable and over the window after the move [rad].
-    window : float
-        Length of that window [s].
-    left_out : float
-        Stall time that the shared clock left out [s] (0 when the machine kept up).
-
-    """
-
-    method: str
-    move_time: float
-    t: np.ndarray
-    position: np.ndarray
-    theta: np.ndarray
-    peak_acceleration: float
-    swing: float
-    window: float
-    left_out: float
 
 
 class Recorder(Node):
@@ -133,24 +93,6 @@ class StallFreeClock:
             gap = self.max_gap
         self._now += gap
         return self._now
-
-
-def swing_after(t, theta, start: float, window: float) -> float:
-    """Return max |theta| [rad] over all cables for ``start <= t <= start + window``.
-
-    Parameters
-    ----------
-    t : array_like
-        (K,) sample times [s].
-    theta : array_like
-        (K, N) cable angles [rad].
-    start, window : float
-        Start and length of the window [s].
-
-    """
-    t = np.asarray(t)
-    inside = (t >= start) & (t <= start + window)
-    return float(np.max(np.abs(np.asarray(theta)[inside]))) if np.any(inside) else np.nan
 
 
 def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: float,

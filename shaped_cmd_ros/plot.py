@@ -99,7 +99,7 @@ def plot_comparison(path: str, rate: float, rows: list[dict], moves: dict) -> No
 def plot_runs(path: str, runs: list, goal: float) -> None:
     """Draw trolley position and cable angles over time, one row per closed-loop run.
 
-    ``runs`` are :class:`~shaped_cmd_ros.harness.Run`.
+    ``runs`` are :class:`~shaped_cmd_ros.runs.Run`.
     """
     fig, axes = _figure(len(runs), 2, figsize=(11, 2.2 * len(runs) + 0.6), sharex=True)
     for (left, right), r in zip(axes, runs, strict=True):
@@ -116,4 +116,50 @@ def plot_runs(path: str, runs: list, goal: float) -> None:
     axes[0, 1].legend(fontsize=7, ncol=5, loc='upper right')
     for ax in axes[-1]:
         ax.set_xlabel('time from the start of the move [s] (shaded: swing window)')
+    _save(fig, path, dpi=110)
+
+
+def plot_workflow(path: str, workflow) -> None:
+    """Draw the identification workflow (:class:`~shaped_cmd_ros.workflow.Workflow`).
+
+    Top: the test move (trolley; angles with the fitted free response dashed, the
+    analysis window shaded). Bottom: each design's lowest cable angle from the stop on
+    (the drive's settling time dotted), and move time against the swing after the stop
+    (filled: the residual after the settling time; open: from the stop).
+    """
+    fig, axes = _figure(2, 2, figsize=(12, 7))
+    test, ident = workflow.test, workflow.identification
+    axes[0, 0].plot(test.t, test.position, color='k')
+    axes[0, 0].set_ylabel('trolley [m]')
+    axes[0, 0].set_title('test move (torb)', fontsize=9)
+    for i in range(test.theta.shape[1]):
+        line, = axes[0, 1].plot(test.t, np.degrees(test.theta[:, i]), lw=0.8,
+                                label=f'theta_{i + 1}')
+        axes[0, 1].plot(ident.t, np.degrees(ident.fitted[:, i]), color=line.get_color(),
+                        lw=1.2, ls='--')
+    modes = ', '.join(f'{m.omega:.5g} rad/s, zeta {m.zeta:.3g}' for m in ident.confident)
+    axes[0, 1].set_title(f'identified: {modes} (dashed: fit)', fontsize=9)
+    axes[0, 1].set_ylabel('angle [deg]')
+    axes[0, 1].legend(fontsize=7, loc='upper right')
+    for ax in axes[0]:
+        ax.axvspan(*ident.window, color='0.92')
+        ax.set_xlabel('time from the start of the test move [s] (shaded: analysis window)')
+    for r in workflow.results:
+        after = r.run.t >= r.run.move_time
+        t = r.run.t[after] - r.run.move_time
+        label = r.candidate.label
+        axes[1, 0].plot(t, np.degrees(r.run.theta[after, -1]), lw=0.9, label=label)
+        axes[1, 1].semilogy(r.run.move_time, np.degrees(r.residual), 'o', label=label)
+        axes[1, 1].semilogy(r.run.move_time, np.degrees(r.run.swing), 'o', mfc='none',
+                            color=axes[1, 1].lines[-1].get_color())
+    axes[1, 0].axvline(workflow.settle, color='k', lw=0.8, ls=':')
+    axes[1, 0].set_xlabel('time from the stop [s] (dotted: the drive has settled)')
+    axes[1, 0].set_ylabel('lowest cable angle [deg]')
+    axes[1, 0].legend(fontsize=7, loc='upper right')
+    axes[1, 1].set_xlabel('move time [s]')
+    axes[1, 1].set_ylabel('swing after the stop [deg]')
+    axes[1, 1].set_title('filled: residual after settling; open: from the stop', fontsize=9)
+    axes[1, 1].legend(fontsize=7)
+    for ax in axes.ravel():
+        ax.grid(True, which='both', alpha=0.3)
     _save(fig, path, dpi=110)
