@@ -199,7 +199,7 @@ def _with(cfg: ShaperConfig, **values) -> ShaperConfig:
 
 def run_workflow(cfg: ShaperConfig, runner: Runner, settle: float, goal: float | None = None,
                  test_move: float = TEST_MOVE, free: float = FREE_RESPONSE,
-                 window: float | None = None, band: float = BAND, keys=None,
+                 window: float = 0.0, band: float = BAND, keys=None,
                  progress: Callable[[str], None] | None = None) -> Workflow:
     """Run the workflow of the module docstring.
 
@@ -218,9 +218,9 @@ def run_workflow(cfg: ShaperConfig, runner: Runner, settle: float, goal: float |
         Length of the TORB test move [m], not 0.
     free : float
         Free response recorded after the test move [s], > 0.
-    window : float, optional
-        Swing window after the settling time [s]; default :data:`WINDOW_PERIODS`
-        periods of the slowest identified mode.
+    window : float
+        Shortest swing window after the settling time [s]; it is at least
+        :data:`WINDOW_PERIODS` periods of the slowest identified mode.
     band : float
         Band of the robust design (see :func:`candidates`).
     keys : iterable of str, optional
@@ -251,9 +251,8 @@ def run_workflow(cfg: ShaperConfig, runner: Runner, settle: float, goal: float |
     identification = identify(Record(test.t, test.position, test.theta))
     chosen = [c for c in candidates(cfg, identification, band)
               if keys is None or c.key in keys]
-    if window is None:
-        slowest = min(m.omega for m in identification.confident)
-        window = WINDOW_PERIODS * 2.0 * math.pi / slowest
+    slowest = min(m.omega for m in identification.confident)
+    window = max(window, WINDOW_PERIODS * 2.0 * math.pi / slowest)
     results = []
     for c in chosen:
         say(f'{c.label}: {start:g} m -> {goal:g} m')
@@ -273,7 +272,7 @@ def modes_text(workflow: Workflow, cfg: ShaperConfig, plant: Plant | None = None
     for w, z in zip(cfg.modes.omega, cfg.modes.zeta, strict=True):
         lines.append(f"{'formula (configuration)':<26}{w:14.5f}{z:9.4f}")
     for m in ident.modes:
-        flag = '  uncertain' if m.uncertain else ''
+        flag = '  uncertain: not used' if m.uncertain else ''
         lines.append(f"{'identified':<26}{m.omega:14.5f}{m.zeta:9.4f}  +- "
                      f'{m.omega_sigma:.2g} rad/s, {m.zeta_sigma:.2g}{flag}')
     if plant is not None:

@@ -8,6 +8,10 @@ Usage::
 Each method's planner is designed once, then one closed-loop move of the real nodes runs
 per method (:func:`shaped_cmd_ros.harness.run_move`), in real time less the stalls of the
 process: about 50 s for the seven methods on the quintuple rig.
+
+With ``--workflow`` it runs the identification workflow instead (a test move, its modes
+identified, designs at them compared with those at the configured modes): see
+:mod:`shaped_cmd_ros.cli.demo_workflow`.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from ..design import DesignError
 from ..harness import SWING_WINDOW, Run, run_move
 from ..nodes.runner import stop_on_signals
 from ..planners import METHODS, make_planner
+from ..workflow import BAND, FREE_RESPONSE, TEST_MOVE
 
 REFERENCE = 'torb'
 #: Every registered method, the reference first: the table gives the others relative to it.
@@ -52,6 +57,21 @@ def _parser() -> argparse.ArgumentParser:
                    '%(default)s in the current directory)')
     p.add_argument('--window', type=float, default=SWING_WINDOW,
                    help='swing window after the move [s] (default: %(default)s)')
+    w = p.add_argument_group('know the modes (--workflow)')
+    w.add_argument('--workflow', action='store_true',
+                   help='a torb test move, its modes identified from joint_states, then pic '
+                   'at the configured and at the identified modes, a robust pic and zv, zvd '
+                   'at the configured modes, one move each (--methods is not used; the '
+                   'window is at least 1.5 periods of the slowest identified mode, after the '
+                   "drive's settling time)")
+    w.add_argument('--test-move', type=float, default=TEST_MOVE, metavar='D',
+                   help='test move [m] (default: %(default)s)')
+    w.add_argument('--record', type=float, default=FREE_RESPONSE, metavar='T',
+                   help='free response recorded after the test move [s] (default: '
+                   '%(default)s)')
+    w.add_argument('--band', type=float, default=BAND,
+                   help='frequency band of the robust pic, at least the identified '
+                   'uncertainty (default: %(default)s = +-5 %%)')
     return p
 
 
@@ -93,6 +113,11 @@ def run(argv) -> int:
         raise ConfigError('--window', f'must be > 0 s, got {args.window:g}')
     if goal == cfg.initial_position:
         raise ConfigError('--goal', f'{goal:g} m is where the move starts: nothing to compare')
+    if args.workflow:
+        from .demo_workflow import run as run_workflow_demo
+        code = run_workflow_demo(argv, args, cfg, plant_cfg, goal)
+        print(f'demo took {time.monotonic() - began:.1f} s')
+        return code
     planners, notes = {}, []
     for method in methods:
         try:
