@@ -122,3 +122,20 @@ def test_no_confident_mode_is_one_clear_error(servo):
         dataclasses.replace(m, uncertain=True) for m in servo.identification.modes))
     with pytest.raises(IdentifyError, match='no mode identified with confidence'):
         wf.identified_config(SHAPER, nothing)
+
+
+def test_with_the_ideal_drive_the_workflow_confirms_the_formula():
+    """Without the servo the identified swing is sqrt(g / l), and the designs agree.
+
+    (The noise-free record also shows the nonlinear pendulum's third harmonic, 3 omega
+    at a 0.6 deg swing, confidently: without sensor noise nothing hides it.)
+    """
+    plant = Plant(PLANT.pendulum)
+    result = wf.run_workflow(SHAPER, offline(plant), wf.settle_time(plant),
+                             keys=('pic_formula', 'pic_identified'))
+    mode = result.identification.confident[0]
+    assert mode.omega == pytest.approx(np.sqrt(9.81 / 12.0), rel=2e-3)
+    assert abs(mode.zeta) < 5e-4
+    formula, identified = (r.residual for r in result.results)
+    # Both leave next to nothing: under 1 % of what the servo's formula PIC leaves.
+    assert max(formula, identified) < 1e-2 * np.radians(0.0736)

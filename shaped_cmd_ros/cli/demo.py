@@ -26,6 +26,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from ..config import (
+    DRIVES,
     ConfigError,
     PlantConfig,
     ShaperConfig,
@@ -57,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
                    '%(default)s in the current directory)')
     p.add_argument('--window', type=float, default=SWING_WINDOW,
                    help='swing window after the move [s] (default: %(default)s)')
+    p.add_argument('--drive', choices=DRIVES, default=None,
+                   help="the plant's trolley drive, over its parameter drive (the servo's "
+                   'other parameters come from the plant section)')
     w = p.add_argument_group('know the modes (--workflow)')
     w.add_argument('--workflow', action='store_true',
                    help='a torb test move, its modes identified from joint_states, then pic '
@@ -104,6 +108,8 @@ def run(argv) -> int:
     plant_values, _ = parse_ros_args(argv, 'plant')
     args = _parser().parse_args(rest)
     cfg = ShaperConfig.from_values(shaper_values, any_method=True)  # each method its options
+    if args.drive is not None:
+        plant_values = {**plant_values, 'drive': args.drive}
     plant_cfg = PlantConfig.from_values(plant_values)
     methods = _methods(args.methods)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
