@@ -25,6 +25,7 @@ import pytest
 from shaped_cmd_ros import workflow as wf
 from shaped_cmd_ros.config import PlantConfig, ShaperConfig, load_params_file
 from shaped_cmd_ros.identify import IdentifyError
+from shaped_cmd_ros.planners import make_planner
 from shaped_cmd_ros.plant.drive import Plant, plant_from_config
 from shaped_cmd_ros.plot import plot_workflow
 from shaped_cmd_ros.runs import simulate_run
@@ -139,3 +140,20 @@ def test_with_the_ideal_drive_the_workflow_confirms_the_formula():
     formula, identified = (r.residual for r in result.results)
     # Both leave next to nothing: under 1 % of what the servo's formula PIC leaves.
     assert max(formula, identified) < 1e-2 * np.radians(0.0736)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('config', ['config/quintuple_pendulum.yaml', CONFIG])
+def test_what_the_robust_options_cost_in_command_length(config):
+    """Every robust option lengthens the command; minimum_time shortens it.
+
+    The ordering of the README's cost table: a wider band costs more than a narrower one.
+    """
+    base = ShaperConfig.from_values(load_params_file(config, 'shaper'))
+    tau = {name: make_planner(dataclasses.replace(base, **options)).command_length
+           for name, options in (('plain', {}), ('minimum_time', {'minimum_time': True}),
+                                 ('5 %', {'frequency_tolerance': 0.05}),
+                                 ('10 %', {'frequency_tolerance': 0.10}),
+                                 ('derivative', {'derivative_modes': (1,)}))}
+    assert tau['minimum_time'] < tau['plain'] < tau['5 %'] < tau['10 %']
+    assert tau['derivative'] > tau['plain']
