@@ -162,8 +162,8 @@ def candidates(cfg: ShaperConfig, identification: Identification,
     PIC at the configuration's modes (the formula) and at the identified ones; a robust
     PIC at the identified modes over the band ``max(band, suggested)``, where
     ``suggested`` is the identification's frequency tolerance (its uncertainty, 3
-    sigma); ZV and ZVD at the configuration's modes. Each takes the configuration's
-    limits and options that apply to its method.
+    sigma), and its damping tolerance likewise; ZV and ZVD at the configuration's modes.
+    Each takes the configuration's limits and options that apply to its method.
 
     Parameters
     ----------
@@ -179,8 +179,10 @@ def candidates(cfg: ShaperConfig, identification: Identification,
         raise ValueError(f'band: expected a relative band in (0, 0.9], got {band!r}')
     identified = identified_config(cfg, identification)
     tolerance = max(band, identification.frequency_tolerance)
-    # The band design chooses its own length and is not combined with minimum_time.
+    # The band design chooses its own length and is not combined with minimum_time; it
+    # covers identify's damping uncertainty as well.
     robust = _with(identified.for_method('pic'), frequency_tolerance=tolerance,
+                   damping_tolerance=identification.damping_tolerance,
                    command_length=0.0, minimum_time=False)
     return (
         Candidate('pic_formula', 'pic, formula', cfg.for_method('pic')),
