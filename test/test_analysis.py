@@ -78,6 +78,7 @@ def rig_modes(factor):
     return linear_modes(Pendulum(MASSES, lengths))
 
 
+@pytest.mark.slow
 def test_quintuple_pendulum_cable_length_band_fig14a():
     """Paper Fig. 14a: tau = 1.12 s stays under 5 % for about 0.9 <= l1/l1nom <= 1.15.
 
@@ -135,6 +136,7 @@ def test_container_zero_derivative_is_flatter_fig7a():
     assert 0.75 <= lo_r <= 0.8 and 1.25 <= hi_r <= 1.3
 
 
+@pytest.mark.slow
 def test_container_virtual_frequencies_widen_the_band_fig7b():
     """Fig. 7b: three modes, tau = 1.60 s, plus virtual fundamentals at 0.5 h and 1.5 h.
 
@@ -152,6 +154,7 @@ def test_container_virtual_frequencies_widen_the_band_fig7b():
     assert lo_w < lo_p - 0.08 and hi_w > hi_p + 0.2
 
 
+@pytest.mark.slow
 def test_compare_lists_every_method(capsys):
     code = design_cli.main(['--compare', '--json', '--goal', '0.55', '--ros-args',
                             '--params-file', os.path.join(installed.CONFIG,
@@ -170,6 +173,7 @@ def test_compare_lists_every_method(capsys):
     assert by['torb']['peak_jerk'] == float('inf') and by['ruckig']['peak_jerk'] == 20.0
 
 
+@pytest.mark.slow
 def test_plots_are_written(tmp_path, capsys):
     for args in (['--plot', str(tmp_path / 'one.png')],
                  ['--compare', '--plot', str(tmp_path / 'all.png')]):

@@ -69,6 +69,7 @@ def test_offline_swing_of_the_pic_on_the_nonlinear_plant():
     assert np.degrees(torb) == pytest.approx(33.55, abs=0.05)
 
 
+@pytest.mark.slow
 def test_the_plant_sees_a_torb_step_from_the_first_sample_on():
     """Held samples of the move are the exact TORB input when its steps lie on the grid.
 

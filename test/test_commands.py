@@ -115,6 +115,7 @@ def _spread_modes(draw_low, ratios, zeta):
     return Modes(draw_low * np.asarray(ratios), zeta)
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(low=st.floats(0.5, 5.0), ratios=st.lists(st.floats(1.0, 100.0), min_size=19, max_size=19),
        zeta=st.floats(0.0, 0.1), periods=st.floats(2.0, 5.0),

@@ -49,6 +49,7 @@ def test_shortest_tau_is_the_smallest_admissible(method):
         assert not admissible(method, RIG, u, a_max, t)
 
 
+@pytest.mark.slow
 def test_many_modes_no_shorter_length_on_a_fine_scan():
     """30 modes over two decades: a nearly singular square system (condition ~1e17).
 
@@ -213,6 +214,7 @@ def cluster_modes(draw):
     return omega
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None, derandomize=True)
 @given(clustered, st.floats(0.0, 0.3), st.sampled_from(['pic', 'wic']),
        st.sampled_from(['shortest', 'length', 'minimum_time', 'band', 'derivative',

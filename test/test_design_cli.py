@@ -60,6 +60,7 @@ def test_csv_starts_and_ends_at_rest(capsys, tmp_path):
     np.testing.assert_allclose(np.diff(data[:, 0]), 1 / 500.0, rtol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('method', ['pic', 'wic'])
 def test_minimum_time_and_band_designs_through_the_parameters(capsys, method):
     """minimum_time is faster than the plain design; a frequency band costs length."""
@@ -73,6 +74,7 @@ def test_minimum_time_and_band_designs_through_the_parameters(capsys, method):
     assert lengths['fast'] < 0.97 * lengths['plain'] < lengths['band']
 
 
+@pytest.mark.slow
 def test_damping_band_alone_through_the_parameters(capsys):
     """damping_tolerance with frequency_tolerance 0 asks for the band design too."""
     lengths = {}

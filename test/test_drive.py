@@ -346,6 +346,7 @@ result = {'fixed': simulate(p, t, a).tolist(), 'servo': servo.tolist()}
 '''
 
 
+@pytest.mark.slow
 def test_compiled_kernels_equal_the_interpreted_source():
     # NUMBA_DISABLE_JIT=1 runs the same source in the interpreter (the reference path).
     # Measured difference: at most 2 ulp-level (4e-16) of the state's scale.

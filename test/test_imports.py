@@ -62,6 +62,7 @@ def test_the_import_graph_is_acyclic():
     assert set(order) == set(known)
 
 
+@pytest.mark.slow
 def test_the_core_imports_without_rclpy():
     core = [m for m in modules() if not m.startswith(ROS_SIDE)]
     assert 'shaped_cmd_ros.stream' in core and 'shaped_cmd_ros.planners.registry' in core

@@ -180,6 +180,7 @@ def _dense_extent(move, t0=0.0):
     return p.min(), p.max()
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(method=st.sampled_from(['pic', 'wic', 'torb', 'zvd', 'ruckig']),
        distance=st.floats(-2.0, 2.0).filter(lambda d: abs(d) > 1e-3),

@@ -107,6 +107,7 @@ def test_amplitude_map_is_the_normalised_amplitude(zeta):
                                normalised_amplitude(z, zeta), rtol=1e-14)
 
 
+@pytest.mark.slow
 def test_band_maxima_match_a_dense_grid():
     design = spec('pic', 0.1, 0.05)
     for w, z in zip(QUINTUPLE.omega, QUINTUPLE.zeta, strict=True):
@@ -174,6 +175,7 @@ separated = st.lists(st.floats(2.0, 40.0), min_size=1, max_size=3).filter(
     lambda w: len(w) == 1 or np.min(np.diff(np.sort(w)) / np.sort(w)[1:]) > 0.15)
 
 
+@pytest.mark.slow
 @settings(max_examples=4, deadline=None, derandomize=True)
 @given(separated, st.floats(0.0, 0.1), st.sampled_from(['pic', 'wic']),
        st.floats(0.1, 1.0), st.floats(0.5, 5.0))
@@ -202,6 +204,7 @@ def assert_spec(design, modes, frequency_tolerance, residual_tolerance):
         assert np.all(check <= residual_tolerance * (1 + CLAIM))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('method, tau', [('pic', 1.6627), ('wic', 1.7099)])
 def test_robust_quintuple(method, tau):
     design = spec(method, 0.1, 0.05)
@@ -217,6 +220,7 @@ def test_robust_quintuple(method, tau):
         assert np.max(band_residual(plain(method), band, 0.0)) > 0.05
 
 
+@pytest.mark.slow
 def test_tighter_spec_is_longer():
     # Measured: +-10 % at 5 % 1.663 s, +-10 % at 2 % 1.923 s, +-20.06 % at 5 % 1.926 s.
     base = spec('pic', 0.1, 0.05).tau
@@ -225,6 +229,7 @@ def test_tighter_spec_is_longer():
     assert_spec(spec('pic', 0.1, 0.02), QUINTUPLE, 0.1, 0.02)
 
 
+@pytest.mark.slow
 def test_impossible_spec_is_refused():
     # +-80 % reaches down to 0.94 rad/s; the longest length whose bands the grids
     # resolve is 8.2 s, and there the LP proves at least 4 % left.
@@ -234,6 +239,7 @@ def test_impossible_spec_is_refused():
         optimal.robust(WIC, QUINTUPLE, V_MAX, A_MAX, 0.1, 1e-4, max_command_length=2.0)
 
 
+@pytest.mark.slow
 @settings(max_examples=3, deadline=None, derandomize=True)
 @given(separated.filter(lambda w: len(w) <= 2), st.floats(0.0, 0.05),
        st.sampled_from(['pic', 'wic']), st.floats(0.03, 0.15), st.floats(0.03, 0.1))
@@ -270,6 +276,7 @@ def damped_spec(method, frequency_tolerance, damping_tolerance):
                           damping_tolerance=damping_tolerance)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('method, frequency_tolerance', [('pic', 0.05), ('wic', 0.05),
                                                          ('pic', 0.0)])
 def test_damping_band_holds_over_the_rectangle(method, frequency_tolerance):
@@ -287,6 +294,7 @@ def test_damping_band_holds_over_the_rectangle(method, frequency_tolerance):
         assert rectangle_worst(nominal, DAMPED, frequency_tolerance, 0.05, 11) > 0.1
 
 
+@pytest.mark.slow
 def test_damping_band_is_refused_with_its_reason():
     with pytest.raises(DesignError, match=r'\+-0.3 of its damping ratio.*smaller '
                                           r'frequency_tolerance or damping_tolerance'):
@@ -358,6 +366,7 @@ def test_zvd_band():
         assert np.max(sampled) == pytest.approx(zvd_worst(scale)[0], abs=1e-5)
 
 
+@pytest.mark.slow
 def test_robust_beats_zvd():
     # Same band, faster: +-20.06 % at 5 % takes 1.926 s against ZVD's 3.144 s.
     same_band = spec('pic', ZVD_BAND, 0.05)

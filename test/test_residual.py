@@ -32,6 +32,7 @@ def _ode_state(f, dt, omega, zeta, hold):
     return qd - np.conj(lam) * q
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None)
 @given(st.floats(0.5, 40.0), st.floats(0.0, 0.5), st.sampled_from(['zoh', 'foh']),
        st.integers(0, 2 ** 31))

@@ -107,6 +107,7 @@ def test_stop_brings_every_method_to_rest_early_and_continuously(method, manual_
     assert again.end_velocity == pytest.approx(0.0, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_a_flood_of_goals_during_a_rest_to_rest_move_keeps_one_pending(manual_clock):
     """TORB and the impulse shapers queue a goal until rest: a newer one replaces it."""
     planner = make_planner(CFG.for_method('zvd'))
