@@ -117,6 +117,7 @@ def eq17_percent_of_torb(part, n, f):
     return sweep(part, modes, f, weights) / sweep(torb, modes, f, weights)
 
 
+@pytest.mark.slow
 def test_container_zero_derivative_is_flatter_fig7a():
     """Fig. 7a: ZV on five modes vs ZVD (three modes + Eq. 18 at the fundamental), same tau.
 

@@ -132,6 +132,7 @@ def test_numbers_are_read_as_rcl_reads_them(capsys):
     assert code == 2 and 'command_length 1e-06 s' in err and 'number' not in err
 
 
+@pytest.mark.ros
 def test_the_installed_executable_runs_without_the_setup_script():
     """Without ``source install/setup.bash`` (no PYTHONPATH, no AMENT_PREFIX_PATH)."""
     env = {'PATH': os.environ['PATH'], 'HOME': os.environ.get('HOME', '/')}
@@ -142,6 +143,7 @@ def test_the_installed_executable_runs_without_the_setup_script():
     assert json.loads(proc.stdout)['command_length'] == pytest.approx(1.0931, abs=1e-4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('option, name', [('--csv', 'x.csv'), ('--plot', 'x.png')])
 def test_an_unwritable_output_is_one_error_line(capsys, option, name):
     path = f'/nonexistent/dir/{name}'
@@ -150,6 +152,7 @@ def test_an_unwritable_output_is_one_error_line(capsys, option, name):
     assert err == f'design: error: cannot write {path}: No such file or directory\n'
 
 
+@pytest.mark.ros
 def test_a_closed_pipe_ends_design_quietly():
     """``design --csv - | head -3``: no traceback, no message, the exit code of SIGPIPE."""
     proc = subprocess.Popen([installed.executable('design'), '--csv', '-', '--ros-args',

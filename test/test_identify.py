@@ -73,6 +73,7 @@ def weak_mode():
                        seed=1)
 
 
+@pytest.mark.slow
 def test_quintuple_rig_from_a_torb_move(quintuple):
     """All five modes within 0.1 % and 0.002, confident, window after the move."""
     record, move_time = quintuple
@@ -93,6 +94,7 @@ def test_quintuple_rig_from_a_torb_move(quintuple):
     assert result.frequency_tolerance >= 3 * max(m.omega_sigma / m.omega for m in result.modes)
 
 
+@pytest.mark.slow
 def test_requested_number_of_modes_agrees(quintuple):
     record, _ = quintuple
     result = identify(record, modes=5)
@@ -100,6 +102,7 @@ def test_requested_number_of_modes_agrees(quintuple):
                                rtol=FREQUENCY_TOLERANCE)
 
 
+@pytest.mark.slow
 def test_barely_excited_mode_is_not_invented(weak_mode):
     """Mode 5 left near rest: absent from the automatic result, flagged when asked for."""
     record, _ = weak_mode
@@ -115,6 +118,7 @@ def test_barely_excited_mode_is_not_invented(weak_mode):
     assert weak.omega_sigma > 10 * max(m.omega_sigma for m in forced.confident)
 
 
+@pytest.mark.slow
 def test_cli_json_yaml_and_plot(capsys, tmp_path, quintuple):
     record, _ = quintuple
     path = tmp_path / 'record.csv'

@@ -61,6 +61,7 @@ def check_rest_to_rest(pl, move, start, goal):
     return t, p, v, a
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(method=st.sampled_from(['pic', 'wic']), start=st.floats(-1.0, 1.0),
        distance=st.floats(-3.0, 3.0).filter(lambda d: abs(d) > 1e-9))
@@ -117,6 +118,7 @@ def test_continuous_at_segment_boundaries(method):
         assert np.max(np.abs(x1 - x0)) <= 3 * eps * scale
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None)
 @given(method=st.sampled_from(['pic', 'wic']), when=st.floats(0.0, 1.0),
        goal=st.floats(-1.5, 2.5))

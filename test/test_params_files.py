@@ -268,6 +268,7 @@ def test_a_dump_loads_back_into_both_nodes_and_design(
 
 # -- the executables: --help, and a file without the node's section ---------------------
 
+@pytest.mark.ros
 @pytest.mark.parametrize('exe, table, topics', [
     ('shaper_node', SHAPER_PARAMS, ('goal', 'setpoint', 'status')),
     ('plant_node', PLANT_PARAMS, ('setpoint', 'joint_states'))])
@@ -286,6 +287,7 @@ def test_help_lists_parameters_and_topics(exe, table, topics):
         assert any(line.split()[:1] == [topic] for line in lines), topic
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('exe', ['shaper_node', 'plant_node'])
 def test_a_malformed_override_is_one_error_line(exe):
     proc = subprocess.run([installed.executable(exe), '--ros-args', '-p', 'rate'],
@@ -294,6 +296,7 @@ def test_a_malformed_override_is_one_error_line(exe):
     assert proc.stderr == f"{exe}: error: parameter '-p': expected name:=value\n"
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('exe, config, fqn', [
     ('plant_node', 'sloshing_container.yaml', '/plant'),  # shaper only
     ('shaper_node', 'quintuple_pendulum.yaml', '/crane1/other')])

@@ -195,6 +195,7 @@ def test_a_retarget_switches_only_after_every_published_sample(pic, manual_clock
     assert final.end_position == pytest.approx(0.1, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_a_replanning_that_never_keeps_up_is_refused(pic, manual_clock):
     clock = manual_clock
     stream = Stream(0.0, clock, 1.0 / RATE)

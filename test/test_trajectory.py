@@ -39,6 +39,7 @@ def test_polynomial_moves_need_only_their_segment_ends(method):
     assert error(move, 500.0) < 1e-12
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('method', ['pic', 'wic'])
 def test_shaped_moves_to_a_micrometre_at_the_coarsest_rate(method):
     move = make_planner(CFG.for_method(method)).plan(0.0, 0.55)

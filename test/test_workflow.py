@@ -53,6 +53,7 @@ def results(workflow):
     return {r.candidate.key: r for r in workflow.results}
 
 
+@pytest.mark.slow
 def test_the_identified_mode_is_the_closed_loop_one(servo):
     """The test move's record gives the closed loop's swing mode, not the formula's."""
     modes = PLANT.modes()
@@ -125,6 +126,7 @@ def test_no_confident_mode_is_one_clear_error(servo):
         wf.identified_config(SHAPER, nothing)
 
 
+@pytest.mark.slow
 def test_with_the_ideal_drive_the_workflow_confirms_the_formula():
     """Without the servo the identified swing is sqrt(g / l), and the designs agree.
 
