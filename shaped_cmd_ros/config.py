@@ -55,6 +55,8 @@ class Param:
 
 
 DRIVES = ('ideal', 'servo')
+#: What the plant follows: the setpoint stream, or the latest joint_trajectory.
+INPUTS = ('setpoint', 'trajectory')
 
 SHAPER_PARAMS = (
     Param('sample_rate', 'double', 500.0, 'setpoints published per second [Hz]', 1.0, 1e5,
@@ -81,6 +83,11 @@ SHAPER_PARAMS = (
           high=1.0, above=0.0),
     Param('initial_position', 'double', 0.0, 'position at start-up [m]', read_only=True),
     Param('position_limits', 'double[]', [], '[min, max] goal positions [m], []: none'),
+    Param('joint_name', 'string', 'trolley',
+          'joint name in joint_trajectory (the ros2_control joint of the trolley)'),
+    Param('trajectory_rate', 'double', 0.0,
+          'points per second of joint_trajectory in shaped segments [Hz], 0: sample_rate',
+          0.0, 1e5),
 )
 
 PLANT_PARAMS = (
@@ -106,6 +113,8 @@ PLANT_PARAMS = (
           read_only=True),
     Param('max_force', 'double', 0.0, 'servo drive force limit [N], 0: none', 0.0, math.inf,
           read_only=True),
+    Param('input', 'string', 'setpoint', 'what the trolley follows: ' + ', '.join(INPUTS)
+          + ' (joint_trajectory, sampled on the plant clock)', read_only=True),
 )
 
 
@@ -244,6 +253,8 @@ class ShaperConfig:
     residual_tolerance: float = 0.05
     initial_position: float = 0.0
     position_limits: tuple = field(default=())
+    joint_name: str = 'trolley'
+    trajectory_rate: float = 0.0
 
     @classmethod
     def from_values(cls, values: dict, start_within_limits: bool = True,
@@ -304,7 +315,19 @@ class ShaperConfig:
         if cfg.frequency_tolerance > 0.0 and cfg.command_length > 0.0:
             raise ConfigError('frequency_tolerance', 'needs command_length 0 (it chooses the '
                               'length)')
+        if not cfg.joint_name:
+            raise ConfigError('joint_name', 'must not be empty')
         return cfg
+
+    @property
+    def points_rate(self) -> float:
+        """Return the rate of the joint_trajectory points [Hz] (``sample_rate`` for 0)."""
+        return self.trajectory_rate if self.trajectory_rate > 0.0 else self.sample_rate
+
+    def same_planner(self, other: ShaperConfig) -> bool:
+        """Return True if ``other`` differs at most in what no design depends on."""
+        return dataclasses.replace(other, joint_name=self.joint_name,
+                                   trajectory_rate=self.trajectory_rate) == self
 
     def for_method(self, method: str) -> ShaperConfig:
         """Return this configuration for ``method``, the options it does not take reset.
@@ -346,6 +369,7 @@ class PlantConfig:
     drive_damping: float = 0.7
     drive_feedforward: bool = True
     max_force: float = 0.0
+    input: str = 'setpoint'
 
     @classmethod
     def from_values(cls, values: dict) -> PlantConfig:
@@ -371,6 +395,8 @@ class PlantConfig:
                     raise ConfigError(name, 'must be > 0 with drive servo')
         if cfg.drive_damping <= 0.0:
             raise ConfigError('drive_damping', 'must be > 0')
+        if cfg.input not in INPUTS:
+            raise ConfigError('input', f"expected one of {', '.join(INPUTS)}, got {cfg.input!r}")
         return cfg
 
 

@@ -5,9 +5,10 @@ fresh ``plant`` (:class:`~shaped_cmd_ros.nodes.plant.PlantNode`, at rest at its
 ``initial_position``) spin in one executor with a recorder, under a namespace of their
 own, and talk over the topics as separate processes would: the recorder sends the
 ``goal``, the shaper streams ``setpoint``, the plant integrates it and publishes
-``joint_states``, which the recorder keeps. The swing left after the stop is max |theta_i|
-over every cable and over a window from the end of the planned move, the move's start
-being the last rest state before the trolley moves.
+``joint_states``, which the recorder keeps (with the plant's ``input: trajectory`` the
+plant follows the shaper's ``joint_trajectory`` instead of ``setpoint``). The swing left
+after the stop is max |theta_i| over every cable and over a window from the end of the
+planned move, the move's start being the last rest state before the trolley moves.
 
 Time is real time, on a clock that both nodes share (:class:`StallFreeClock`): when the
 machine starves the process for more than one setpoint period, the clock leaves the
@@ -27,10 +28,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from trajectory_msgs.msg import JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .config import PlantConfig, ShaperConfig
-from .nodes.plant import PlantNode
+from .nodes.plant import MAX_CATCH_UP, TRAJECTORY_QOS, PlantNode
 from .nodes.shaper import ShaperNode
 
 #: Default swing window after the move [s]: 1.5 periods of the slowest mode of the
@@ -61,15 +62,18 @@ class Run:
     theta : numpy.ndarray
         (K, N) cable angles [rad], top to bottom.
     peak_acceleration : float
-        Largest |acceleration| of the setpoints the plant received [m/s^2]: the input
-        of the pendulum (the trolley's recorded velocity also holds the ideal drive's
-        corrections onto each setpoint, which the pendulum never feels).
+        Largest |acceleration| of the setpoints the plant received [m/s^2], or of the
+        trajectory points (input ``trajectory``): the input of the pendulum (the
+        trolley's recorded velocity also holds the ideal drive's corrections onto each
+        setpoint, which the pendulum never feels).
     swing : float
         Max |theta_i| over every cable and over the window after the move [rad].
     window : float
         Length of that window [s].
     left_out : float
         Stall time that the shared clock left out [s] (0 when the machine kept up).
+    input : str
+        What the plant followed: ``setpoint`` or ``trajectory``.
 
     """
 
@@ -82,23 +86,35 @@ class Run:
     swing: float
     window: float
     left_out: float
+    input: str = 'setpoint'
 
 
 class Recorder(Node):
-    """Publishes the goal; keeps every joint_states message and the peak setpoint |a|."""
+    """Publishes the goal; keeps every joint_states message and the peak input |a|.
 
-    def __init__(self, **kwargs):
+    The input is the setpoint stream, or the trajectories with ``trajectory`` True.
+    """
+
+    def __init__(self, trajectory: bool = False, **kwargs):
         super().__init__('demo_recorder', **kwargs)
         self.states = []
         self.peak_acceleration = 0.0
         self.goal = self.create_publisher(Float64, 'goal', 10)
         self.create_subscription(JointState, 'joint_states', self.states.append, RECORD_QOS)
-        self.create_subscription(JointTrajectoryPoint, 'setpoint', self._on_setpoint,
-                                 RECORD_QOS)
+        if trajectory:
+            self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
+                                     TRAJECTORY_QOS)
+        else:
+            self.create_subscription(JointTrajectoryPoint, 'setpoint', self._on_setpoint,
+                                     RECORD_QOS)
 
     def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
         if msg.accelerations:
             self.peak_acceleration = max(self.peak_acceleration, abs(msg.accelerations[0]))
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        for point in msg.points:
+            self._on_setpoint(point)
 
 
 class StallFreeClock:
@@ -158,7 +174,8 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
     """Run one move of the real nodes in closed loop, in real time, and measure it.
 
     Shaper and plant share a :class:`StallFreeClock` with a gap of one setpoint period, so
-    that a stall of the process pauses both rather than making the plant miss setpoints.
+    that a stall of the process pauses both rather than making the plant miss setpoints
+    (with the plant's input ``trajectory``, a gap of :data:`~.nodes.plant.MAX_CATCH_UP`).
 
     Parameters
     ----------
@@ -194,13 +211,18 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
 
     """
     planned = planner.plan(shaper.initial_position, goal)
-    clock = StallFreeClock(1.0 / shaper.sample_rate)
+    # Following setpoints, the plant must pause with the stream; following the trajectory
+    # on its own clock, it catches up by itself, and only a longer stall may be left out
+    # (the trajectory's stamp goes from one clock to the other over the ROS clock, which a
+    # stall left out while it travels would shift).
+    clock = StallFreeClock(MAX_CATCH_UP if plant.input == 'trajectory'
+                           else 1.0 / shaper.sample_rate)
     nodes = [
         ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
                    parameter_overrides=_overrides(shaper)),
         PlantNode(clock=clock, context=context, namespace=namespace,
                   parameter_overrides=_overrides(plant)),
-        Recorder(context=context, namespace=namespace),
+        Recorder(plant.input == 'trajectory', context=context, namespace=namespace),
     ]
     plant_node, recorder = nodes[1], nodes[2]
     # The shaper's setpoint timer lives on a node of its own; in this one executor a goal
@@ -241,7 +263,8 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
     t = np.array([_stamp(m) for m in recorder.states]) - start
     q = np.array([m.position for m in recorder.states])
     return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], recorder.peak_acceleration,
-               swing_after(t, q[:, 1:], planned.duration, window), window, clock.left_out)
+               swing_after(t, q[:, 1:], planned.duration, window), window, clock.left_out,
+               plant.input)
 
 
 def _overrides(cfg) -> list[Parameter]:

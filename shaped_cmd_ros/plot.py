@@ -105,7 +105,8 @@ def plot_runs(path: str, runs: list, goal: float) -> None:
     for (left, right), r in zip(axes, runs, strict=True):
         left.plot(r.t, r.position, color='k')
         left.axhline(goal, color='0.6', lw=0.8, ls=':')
-        left.set_ylabel(f'{r.method}\ntrolley [m]')
+        label = r.method if r.input == 'setpoint' else f'{r.method} ({r.input})'
+        left.set_ylabel(f'{label}\ntrolley [m]')
         for i in range(r.theta.shape[1]):
             right.plot(r.t, np.degrees(r.theta[:, i]), lw=0.9, label=f'theta_{i + 1}')
         right.set_ylabel('angle [deg]')

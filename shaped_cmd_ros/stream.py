@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .move import Move
+from .move import Move, PolySegment
 
 #: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
 LIMIT_TOLERANCE = 1e-9
@@ -133,6 +133,14 @@ class Stream:
         # Moves are immutable: sampling outside the lock keeps a goal from waiting on it.
         return Setpoint(t, *move.at(t)), False
 
+    def current(self) -> tuple[Move, float, bool]:
+        """Return the current move, the clock time of its t = 0 [s], and whether it moves.
+
+        Read together, so that the start belongs to the move (a stall shifts it).
+        """
+        with self._lock:
+            return self._move, self._start, self._moving
+
     def extent(self) -> tuple[float, float]:
         """Return the lowest and highest position [m] of the motion from now on."""
         with self._lock:
@@ -228,6 +236,24 @@ class Stream:
                 self.last_move = new
                 return new
         raise GoalRejected(f'{what} kept falling behind the stream')
+
+
+def switch_time(old: Move, new: Move) -> float:
+    """Return the time [s] on the move's clock at which ``new`` leaves ``old``.
+
+    A retarget or stop keeps the old move's segments up to its switch, the last one cut
+    there (:meth:`Move.until`): the switch is the end of the part they share, the cut
+    piece included; the end of ``old`` if ``new`` only adds to it.
+    """
+    i, common = 0, min(len(old.segments), len(new.segments))
+    while i < common and new.segments[i] is old.segments[i]:
+        i += 1
+    if i < common:
+        a, b = old.segments[i], new.segments[i]
+        if isinstance(a, PolySegment) and isinstance(b, PolySegment) and \
+                a.coeffs == b.coeffs and b.duration < a.duration:
+            i += 1  # the cut piece of old's segment i
+    return float(new.starts[i])
 
 
 def check_limits(move: Move, t0: float, limits: tuple, goal: float) -> None:

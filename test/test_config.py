@@ -25,13 +25,16 @@ def test_defaults_follow_the_interface():
     assert (cfg.command_length, cfg.minimum_time, cfg.derivative_modes) == (0.0, False, ())
     assert (cfg.frequency_tolerance, cfg.residual_tolerance) == (0.0, 0.05)
     assert (cfg.initial_position, cfg.position_limits) == (0.0, ())
+    assert (cfg.joint_name, cfg.trajectory_rate, cfg.points_rate) == ('trolley', 0.0, 500.0)
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
     assert {p.name for p in PLANT_PARAMS} == {
         'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'initial_position', 'drive',
-        'trolley_mass', 'drive_bandwidth', 'drive_damping', 'drive_feedforward', 'max_force'}
+        'trolley_mass', 'drive_bandwidth', 'drive_damping', 'drive_feedforward', 'max_force',
+        'input'}
     plant = PlantConfig.from_values({'masses': [1.0], 'lengths': [1.0]})
     assert (plant.drive, plant.trolley_mass, plant.drive_bandwidth) == ('ideal', 0.0, 0.0)
     assert (plant.drive_damping, plant.drive_feedforward, plant.max_force) == (0.7, True, 0.0)
+    assert plant.input == 'setpoint'
 
 
 def test_integers_are_accepted_for_doubles():
@@ -76,6 +79,9 @@ def test_integers_are_accepted_for_doubles():
     ({'command_length': 1.5, 'method': 'zv'}, 'command_length', 'only by pic, wic'),
     ({'derivative_modes': [1], 'method': 'torb'}, 'derivative_modes', 'default ()'),
     ({'max_velocityy': 1.0}, 'max_velocityy', 'unknown parameter'),
+    ({'joint_name': ''}, 'joint_name', 'must not be empty'),
+    ({'trajectory_rate': -1.0}, 'trajectory_rate', r'must be in \[0, 100000\]'),
+    ({'joint_name': 3}, 'joint_name', 'expected a string'),
 ])
 def test_bad_shaper_values_name_the_parameter(change, name, words):
     with pytest.raises(ConfigError, match=words) as info:
@@ -94,6 +100,7 @@ def test_bad_shaper_values_name_the_parameter(change, name, words):
     ({'drive': 'servo', 'trolley_mass': 2.0, 'drive_bandwidth': 2.0, 'drive_damping': 0.0},
      'drive_damping'),
     ({'max_force': -1.0}, 'max_force'), ({'drive_feedforward': 1}, 'drive_feedforward'),
+    ({'input': 'setpoints'}, 'input'), ({'input': 1.0}, 'input'),
 ])
 def test_bad_plant_values(change, name):
     with pytest.raises(ConfigError) as info:

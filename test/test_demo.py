@@ -32,10 +32,14 @@ def test_installed_demo_prints_the_table_and_writes_the_plot(tmp_path):
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     assert 'real time' in out and 'Traceback' not in proc.stderr
-    torb, pic = row(out, 'torb'), row(out, 'pic')
-    assert torb[1] == '1.000' and torb[-1] == '100.00'
-    move_time, ratio, peak, swing, share = map(float, pic)
-    assert ratio > 1.0 and peak <= 0.9 and share < 10.0 and swing < 0.1 * float(torb[3])
+    # One table per plant input (--input both, the default): setpoint, then trajectory.
+    first, second = out.split('input: trajectory')
+    assert 'input: setpoint' in first
+    for table in (first, second):
+        torb, pic = row(table, 'torb'), row(table, 'pic')
+        assert torb[1] == '1.000' and torb[-1] == '100.00'
+        move_time, ratio, peak, swing, share = map(float, pic)
+        assert ratio > 1.0 and peak <= 0.9 and share < 10.0 and swing < 0.1 * float(torb[3])
     plot = tmp_path / 'demo.png'
     assert f'plot: {plot}' in out
     assert plot.read_bytes()[:8] == PNG
@@ -53,11 +57,13 @@ def test_unavailable_method_is_skipped_with_a_note(capfd, tmp_path, monkeypatch)
     monkeypatch.setattr(demo, 'make_planner', planner)
     plot = tmp_path / 'two.png'
     code = demo.main(['--goal', '0.1', '--methods', 'wic,pic', '--window', '0.5', '--plot',
-                      str(plot), '--ros-args', '--params-file', QUINTUPLE])
+                      str(plot), '--input', 'setpoint', '--ros-args', '--params-file',
+                      QUINTUPLE])
     out = capfd.readouterr().out
     assert code == 0, out
     assert "note: wic: skipped: method 'wic' is not available yet" in out
     assert row(out, 'pic')[1] == '-'  # no TORB to compare with
+    assert 'input:' not in out and '(trajectory)' not in out  # one input, one table
     assert not re.search(r'^wic\s', out, re.MULTILINE)
     assert plot.read_bytes()[:8] == PNG
 

@@ -250,8 +250,13 @@ def test_a_dump_loads_back_into_both_nodes_and_design(
             try:
                 assert read_config(again, table, config_class) == \
                     read_config(node, table, config_class)
-                for name in dumped:  # the same types, the table's
+                # The same types, the table's; ROS's own too (the QoS overrides, nested
+                # in the dump, are dotted names again).
+                names = load_params_file(str(path), node.get_fully_qualified_name())
+                assert {n for n in names if n.startswith('qos_overrides.')}
+                for name in names:
                     assert again.get_parameter(name).type_ == node.get_parameter(name).type_
+                    assert again.get_parameter(name).value == node.get_parameter(name).value
             finally:
                 again.destroy_node()
         finally:

@@ -366,8 +366,8 @@ def test_late_callbacks_catch_up_and_long_stalls_are_capped(make_rig, manual_clo
     assert plant.dropped_steps == round((0.2 - MAX_CATCH_UP) * RATE)
     t, _, _ = arrays(driver.states)
     np.testing.assert_allclose(np.diff(t)[:7], DT, rtol=0, atol=1e-9)
-    spin(until=lambda: driver.warnings('behind real time'))
-    assert '150 ms behind' in driver.warnings('behind real time')[0]
+    spin(until=lambda: driver.warnings('behind the clock'))
+    assert '150 ms behind' in driver.warnings('behind the clock')[0]
 
 
 def write_params(tmp_path, **plant):

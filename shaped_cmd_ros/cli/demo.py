@@ -6,13 +6,18 @@ Usage::
         --ros-args --params-file config/quintuple_pendulum.yaml
 
 Each method's planner is designed once, then one closed-loop move of the real nodes runs
-per method (:func:`shaped_cmd_ros.harness.run_move`), in real time less the stalls of the
-process: about 50 s for the seven methods on the quintuple rig.
+per method and plant input (:func:`shaped_cmd_ros.harness.run_move`), in real time less
+the stalls of the process: about 50 s per input for the seven methods on the quintuple
+rig. ``--input`` chooses what the plant follows: the ``setpoint`` stream, the shaper's
+``joint_trajectory`` sampled on the plant's clock, or ``both`` (the default: one table
+each).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import os
 import sys
 import time
@@ -22,6 +27,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from ..config import (
+    INPUTS,
     ConfigError,
     PlantConfig,
     ShaperConfig,
@@ -52,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
                    '%(default)s in the current directory)')
     p.add_argument('--window', type=float, default=SWING_WINDOW,
                    help='swing window after the move [s] (default: %(default)s)')
+    p.add_argument('--input', choices=INPUTS + ('both',), default='both',
+                   help="what the plant follows: the setpoint stream, the joint_trajectory "
+                   "sampled on its own clock, or both, one table each (default: %(default)s)")
     return p
 
 
@@ -61,6 +70,15 @@ def _methods(text: str) -> list[str]:
     if not methods or unknown:
         raise ConfigError('--methods', f"expected some of {', '.join(METHODS)}, got {text!r}")
     return list(dict.fromkeys(methods))
+
+
+def _tables(runs: list[Run]) -> str:
+    """Return one table per plant input, in the order run."""
+    inputs = list(dict.fromkeys(r.input for r in runs))
+    if len(inputs) == 1:
+        return _table(runs)
+    return '\n\n'.join(f'input: {i}\n' + _table([r for r in runs if r.input == i])
+                        for i in inputs)
 
 
 def _table(runs: list[Run]) -> str:
@@ -86,6 +104,7 @@ def run(argv) -> int:
     cfg = ShaperConfig.from_values(shaper_values, any_method=True)  # each method its options
     plant_cfg = PlantConfig.from_values(plant_values)
     methods = _methods(args.methods)
+    inputs = INPUTS if args.input == 'both' else (args.input,)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
     if not np.isfinite(goal) or not cfg.within_limits(goal):
         raise ConfigError('--goal', f'{goal:g} m is not finite or outside position_limits')
@@ -112,10 +131,11 @@ def run(argv) -> int:
                          *ros_args_without_parameters(argv)],
                    signal_handler_options=SignalHandlerOptions.NO)
         try:
-            for method, planner in planners.items():
-                print(f'  {method} ...', end=' ', flush=True)
+            for plant_input, (method, planner) in itertools.product(inputs, planners.items()):
+                print(f'  {method} ({plant_input}) ...', end=' ', flush=True)
                 r = run_move(rclpy.get_default_context(),
-                             cfg.for_method(method), plant_cfg, planner,
+                             cfg.for_method(method),
+                             dataclasses.replace(plant_cfg, input=plant_input), planner,
                              goal, args.window, namespace, stop)
                 print(f'swing {np.degrees(r.swing):.3f} deg', flush=True)
                 left_out += r.left_out
@@ -124,7 +144,7 @@ def run(argv) -> int:
             rclpy.try_shutdown()
     print()
     if runs:
-        print(_table(runs))
+        print(_tables(runs))
         print('move time: planned; peak acc: the largest setpoint acceleration that the plant '
               'integrated; swing: in the window after the move')
     for note in notes:

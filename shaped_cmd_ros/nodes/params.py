@@ -25,11 +25,19 @@ A change is checked parameter by parameter in the table's words before rclpy see
 and is answered, logged once and handed to :meth:`TableNode.parameter_refused` in one
 style, ``parameter change NAMES refused: parameter 'NAME': why``, for a name that was
 never declared and for a request that rclpy cannot read too.
+
+ROS's own parameters are the nodes' too: ``use_sim_time`` (read at start-up only, see
+:meth:`TableNode.uses_sim_time`) and the QoS overrides of every publisher and
+subscription made with :meth:`TableNode.publisher` and :meth:`TableNode.subscription`:
+``qos_overrides.<topic>.<publisher|subscription>.<history|depth|reliability>``, with the
+topic's fully qualified name (``qos_overrides./crane1/setpoint.publisher.depth``), read
+only, as rclpy declares them.
 """
 
 from __future__ import annotations
 
 import array
+import copy
 import math
 from collections.abc import Callable, Iterable
 from typing import NamedTuple
@@ -41,9 +49,12 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
 
 from ..config import (
     REQUIRED,
@@ -262,6 +273,8 @@ def refusal(node: Node, table: Iterable[Param], parameters: Iterable[Parameter])
         param = table.get(parameter.name)
         if not node.has_parameter(parameter.name):
             return str(unknown_parameter(table.values(), parameter.name))
+        if parameter.name in START_ONLY:
+            return str(ConfigError(parameter.name, START_ONLY[parameter.name]))
         if param is None:
             continue
         if param.read_only:
@@ -275,6 +288,12 @@ def refusal(node: Node, table: Iterable[Param], parameters: Iterable[Parameter])
     return ''
 
 
+#: ROS's own parameters that the nodes read at start-up only, and why.
+START_ONLY = {'use_sim_time': 'read only: set it at start-up (the node chose its clocks then)'}
+#: Everything rclpy raises for a QoS override it cannot apply: a policy name it does not
+#: know (RuntimeError), a value of the wrong type or range.
+_QOS_ERRORS = (RuntimeError, ValueError, TypeError, ParameterException,
+               InvalidQosOverridesError)
 #: The parameter types that rclpy reads from a request: any other fails to convert.
 _KNOWN_TYPES = frozenset(t.value for t in Parameter.Type)
 
@@ -313,6 +332,37 @@ class TableNode(Node):
         for service in self.services:
             if service.srv_type in (SetParameters, SetParametersAtomically):
                 service.callback = self._readable_only(service.srv_type, service.callback)
+
+    def debug(self, text: str, *args) -> None:
+        """Log ``text % args`` at debug level, formatted only if debug is enabled."""
+        logger = self.get_logger()
+        if logger.is_enabled_for(LoggingSeverity.DEBUG):
+            logger.debug(text % args if args else text)
+
+    def uses_sim_time(self) -> bool:
+        """Return the ``use_sim_time`` of the start: the node follows /clock if True."""
+        return bool(self.get_parameter('use_sim_time').value)
+
+    def publisher(self, msg_type, topic: str, qos: QoSProfile):
+        """Return ``create_publisher`` with rclpy's QoS overrides enabled for the topic.
+
+        ``qos`` is the default (copied: rclpy writes the overrides into the profile it
+        is given). A bad override raises :class:`ConfigError` naming it.
+        """
+        return self._with_qos('publisher', topic, lambda q, o: self.create_publisher(
+            msg_type, topic, q, qos_overriding_options=o), qos)
+
+    def subscription(self, msg_type, topic: str, callback, qos: QoSProfile):
+        """Return ``create_subscription`` with QoS overrides, as :meth:`publisher`."""
+        return self._with_qos('subscription', topic, lambda q, o: self.create_subscription(
+            msg_type, topic, callback, q, qos_overriding_options=o), qos)
+
+    def _with_qos(self, kind: str, topic: str, create, qos: QoSProfile):
+        try:
+            return create(copy.copy(qos), QoSOverridingOptions.with_default_policies())
+        except _QOS_ERRORS as exc:
+            name = f'qos_overrides.{self.resolve_topic_name(topic)}.{kind}'
+            raise ConfigError(name, f'cannot apply: {exc}') from None
 
     def parameter_refused(self, reason: str) -> None:
         """Log a refused parameter change as a warning (override to report it more)."""
@@ -435,6 +485,10 @@ def usage(prog: str, summary: str, node_name: str, table: Iterable[Param],
     kind = max(len(t.type) for t in topics)
     lines += [f'  {t.name:{width}}  {t.type:{kind}}  {t.role:10}  {t.meaning}'
               for t in topics]
-    lines += ['', 'A bad parameter gives one error line and exit code 2; SIGINT and SIGTERM '
+    lines += ['', 'QoS of every topic, at start-up: -p qos_overrides.<TOPIC>.<publisher|'
+              'subscription>.<history|depth|reliability>:=VALUE, TOPIC fully qualified '
+              '(qos_overrides./setpoint.publisher.reliability:=best_effort); use_sim_time:=true '
+              'follows /clock.',
+              '', 'A bad parameter gives one error line and exit code 2; SIGINT and SIGTERM '
               'end the node with exit code 0.']
     return '\n'.join(lines)

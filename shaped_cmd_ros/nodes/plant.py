@@ -7,14 +7,18 @@ into its reference, and the integrated state into ``joint_states``. The numerics
 
 Timing
     The plant advances by monotonic time (``time.monotonic``, or the clock given to the
-    node), not by timer callbacks: every timer callback integrates as many fixed steps of
-    1 / ``rate`` as have elapsed since the first one, so a late callback is caught up and
-    the simulated time keeps pace with the clock. A callback never integrates more than
-    :data:`MAX_CATCH_UP` seconds of steps: after a longer stall (an overloaded machine, a
-    debugger) the simulation pauses for the excess instead of integrating a long burst on
-    a stale input, and warns (at most once a second).
+    node), or with ``use_sim_time`` (read at start-up) by the node's ROS clock, which
+    then follows ``/clock``; not by timer callbacks: every timer callback integrates as
+    many fixed steps of 1 / ``rate`` as have elapsed since the first one, so a late
+    callback is caught up and the simulated time keeps pace with the clock. A callback
+    never integrates more than :data:`MAX_CATCH_UP` seconds of steps: after a longer
+    stall (an overloaded machine, a debugger) the simulation pauses for the excess
+    instead of integrating a long burst on a stale input. Such stalls are warned about
+    at most once per :data:`STALL_REPORT_PERIOD` with their count, total and longest
+    since the previous warning (a busy shared machine stalls a 1 kHz Python callback
+    every few seconds, at rest too), and counted in ``/diagnostics``.
 
-Input
+Input ``setpoint`` (the default)
     Every step takes the latest setpoint received before the step is integrated
     (``positions[0]``, ``velocities[0]``, ``accelerations[0]``), extrapolated at its own
     acceleration from its own time to the start of the step (no interpolation, so no
@@ -32,7 +36,23 @@ Input
     :data:`SETPOINT_TIMEOUT` after the last valid setpoint the reference's acceleration is
     zero, so it coasts at the velocity it had then: one warning, and one info when
     setpoints resume. Before the first setpoint the reference is at rest at
-    ``initial_position``.
+    ``initial_position``. The subscription is best effort, keep last 1: only the newest
+    setpoint counts, so no retransmission may hold it back behind a lost one.
+
+Input ``trajectory``
+    The plant follows the latest ``joint_trajectory`` (trajectory_msgs/JointTrajectory,
+    one joint whatever its name, every point with a finite position, velocity and
+    acceleration, strictly increasing ``time_from_start``), sampled on the plant's own
+    clock: the reference at the start of every step is the trajectory's quintic spline
+    (:func:`shaped_cmd_ros.trajectory.quintic_sample`, the interpolation of ros2_control's
+    joint_trajectory_controller) at the step's own time, ``header.stamp`` being the
+    trajectory's start on the node's ROS clock (0: its arrival), so no delivery delay or
+    jitter turns into an error of the acceleration. Before the start the reference holds
+    the first point, after the end the last one. A newer trajectory replaces the one
+    before from its arrival; a retarget of the shaper keeps the start and the points up to
+    its switch, so the reference continues without a seam. The subscription is reliable
+    and transient local, keep last 1, so a plant that starts late gets the current move.
+    An invalid trajectory is ignored (warning at most once a second).
 
 Published state
     ``joint_states`` after every step, so at ``rate`` on average and as a complete record
@@ -40,6 +60,24 @@ Published state
     ``theta_1`` ... ``theta_N`` (top to bottom), position [m, rad], velocity [m/s, rad/s].
     ``header.stamp`` is the node-clock time that the state simulates (the end of its step,
     on the grid of 1 / ``rate`` from the first callback), not the time of publication.
+    The names stay ``trolley``, ``theta_1`` ...: the shaper's ``joint_name`` names the
+    joint for ros2_control, the plant's joint states keep the contract's names.
+
+Diagnostics
+    ``/diagnostics`` every second, the diagnostic_updater convention: one status named
+    ``<node name>: simulation``, ``hardware_id`` the node's fully qualified name, with the
+    real-time factor of the period (simulated time over clock time), the steps and stalls
+    of the period and in all, the steps dropped, the input; WARN for a stall in the period
+    (or a real-time factor below 0.99) and for setpoints that timed out
+    (:func:`shaped_cmd_ros.health.simulation_report`).
+
+QoS
+    Every publisher and subscription takes rclpy's QoS overrides (history, depth,
+    reliability), ``-p qos_overrides./setpoint.subscription.reliability:=reliable`` for
+    one; ``joint_states`` is reliable, keep last twice a catch-up burst.
+
+Debug
+    ``--log-level plant:=debug`` logs each trajectory taken (points, duration, start).
 
 Exit
     A bad parameter file or value gives one error line and exit code 2; SIGINT and
@@ -53,15 +91,20 @@ import sys
 import time
 from collections.abc import Callable
 
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from .. import health
 from ..config import PLANT_PARAMS, PlantConfig
 from ..plant.drive import Reference, plant_from_config
 from ..plant.pendulum import make_state
+from ..trajectory import quintic_sample
 from .params import TableNode, Topic, read_config, usage
 from .runner import run_node
 
@@ -69,9 +112,13 @@ NODE_NAME = 'plant'
 SUMMARY = 'The simulated plant: a nonlinear multiple pendulum hanging from a trolley.'
 TOPICS = (
     Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'subscribed',
-          'accelerations[0] [m/s^2], held until the next one (0 after a timeout)'),
+          'input setpoint: p, v, a at their own time (a = 0 after a timeout)'),
+    Topic('joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', 'subscribed',
+          'input trajectory: the latest, sampled on the plant clock'),
     Topic('joint_states', 'sensor_msgs/msg/JointState', 'published',
           'trolley [m], theta_1..N [rad], velocities, after every step at rate'),
+    Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'published',
+          'real-time factor, steps dropped, stalls; OK/WARN, 1 Hz'),
 )
 
 #: Longest gap between valid setpoints [s] before the reference's acceleration drops to
@@ -84,8 +131,54 @@ SETPOINT_TIMEOUT = 0.1
 #: ms), so the trolley still integrates every setpoint for as long as it was current;
 #: beyond it the simulation pauses rather than run a long burst on a stale input.
 MAX_CATCH_UP = 0.05
-#: Shortest interval [s] between two warnings about ignored setpoints or a lagging clock.
+#: Shortest interval [s] between two warnings about ignored setpoints or trajectories.
 WARN_PERIOD = 1.0
+#: Shortest interval [s] between two warnings about stalls (each with a count).
+STALL_REPORT_PERIOD = 10.0
+#: Period of /diagnostics [s].
+DIAGNOSTICS_PERIOD = 1.0
+#: The default QoS of the inputs (see the module docstring); the overrides start here.
+SETPOINT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Trajectory:
+    """A validated joint_trajectory: its start [ns] on the integration clock and points.
+
+    Raises
+    ------
+    ValueError
+        Not one joint, no point, a missing or non-finite value, or point times that do
+        not increase.
+
+    """
+
+    def __init__(self, msg: JointTrajectory, start: int):
+        if len(msg.joint_names) != 1:
+            raise ValueError(f'expected one joint, got {list(msg.joint_names)}')
+        if not msg.points:
+            raise ValueError('no points')
+        try:
+            values = np.array([(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec,
+                                p.positions[0], p.velocities[0], p.accelerations[0])
+                               for p in msg.points])
+        except IndexError:
+            raise ValueError('a point without position, velocity or acceleration') from None
+        if not np.all(np.isfinite(values)):
+            raise ValueError('a value that is not finite')
+        if np.any(np.diff(values[:, 0]) <= 0.0):
+            raise ValueError('time_from_start does not increase')
+        self.start = start
+        self.t, self.p, self.v, self.a = values.T
+        self.duration = float(self.t[-1])
+
+    def references(self, times) -> list[Reference]:
+        """Return the spline's reference at integration-clock times [ns]."""
+        t = (np.asarray(times, dtype=np.int64) - self.start) * 1e-9
+        return [Reference(*x) for x in zip(*(a.tolist() for a in quintic_sample(
+            self.t, self.p, self.v, self.a, t)), strict=True)]
 
 
 class PlantNode(TableNode):
@@ -95,7 +188,8 @@ class PlantNode(TableNode):
     ----------
     clock : callable
         Monotonic seconds that the simulation follows (``time.monotonic``); injectable,
-        so that nodes in one process can share a clock (the ``demo`` does).
+        so that nodes in one process can share a clock (the ``demo`` does). With
+        ``use_sim_time`` the node's ROS clock takes its place.
     **kwargs
         Passed to :class:`rclpy.node.Node` (``context``, ``namespace``,
         ``parameter_overrides``, ...).
@@ -113,13 +207,19 @@ class PlantNode(TableNode):
         Valid setpoints received so far.
     dropped_steps : int
         Steps not integrated because a callback was more than :data:`MAX_CATCH_UP` late.
+    stalls : int
+        Callbacks that dropped steps.
+    trajectories : int
+        Valid trajectories received so far (input ``trajectory``).
 
     """
 
     def __init__(self, *, clock: Callable[[], float] = time.monotonic, **kwargs):
         super().__init__(NODE_NAME, PLANT_PARAMS, **kwargs)
+        self._sim = self.uses_sim_time()
         self._monotonic = clock
         cfg = read_config(self, PLANT_PARAMS, PlantConfig)
+        self.input = cfg.input
         self.plant = plant_from_config(cfg)
         self.pendulum = self.plant.pendulum
         self.rate = cfg.rate
@@ -137,24 +237,42 @@ class PlantNode(TableNode):
         self.setpoints = 0
         self.steps = 0
         self.dropped_steps = 0
+        self.stalls = 0
+        self.trajectories = 0
+        self._trajectory = None  # the latest valid Trajectory
+        self._stall_log = health.Throttle(STALL_REPORT_PERIOD)
         n = self.pendulum.n
         self._names = ['trolley'] + [f'theta_{i}' for i in range(1, n + 1)]
         # The state is [u, u', theta_1..N, theta_1'..N']; the message lists u first.
         self._positions = [0] + list(range(2, 2 + n))
         self._velocities = [1] + list(range(2 + n, 2 + 2 * n))
         # Deep enough for a whole catch-up burst, so no subscriber loses a step of it.
-        self._publisher = self.create_publisher(JointState, 'joint_states',
-                                                max(10, 2 * self._max_steps))
-        self.create_subscription(JointTrajectoryPoint, 'setpoint', self._on_setpoint, 10)
+        self._publisher = self.publisher(JointState, 'joint_states', QoSProfile(
+            depth=max(10, 2 * self._max_steps), reliability=ReliabilityPolicy.RELIABLE))
+        self._diagnostics_pub = self.publisher(DiagnosticArray, '/diagnostics',
+                                               DIAGNOSTICS_QOS)
+        if self.input == 'trajectory':
+            self.subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
+                              TRAJECTORY_QOS)
+        else:
+            self.subscription(JointTrajectoryPoint, 'setpoint', self._on_setpoint,
+                              SETPOINT_QOS)
         self._origin = None  # clock time of simulated time 0 [ns], set by the first callback
         self._anchor = 0  # node-clock time minus clock time [ns], read with the origin
         self._clock_type = self.get_clock().clock_type
-        # The timer only wakes the node up; the steps due come from the clock.
-        self.create_timer(self._dt, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._deltas = health.Deltas(self._now() * 1e-9)
+        # The timer only wakes the node up; the steps due come from the clock (the ROS
+        # clock with simulated time: it wakes up as /clock advances).
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self._dt, self._on_timer, clock=self.get_clock() if self._sim
+                          else steady)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics, clock=steady)
+        follows = ('follows joint_trajectory on its own clock' if self.input == 'trajectory'
+                   else f'setpoints extrapolated, coasting after {SETPOINT_TIMEOUT:g} s without')
         self.get_logger().info(
             f'{n}-pendulum plant at {cfg.rate:g} Hz, trolley at {cfg.initial_position:g} m; '
-            f'{self.plant.drive.describe(self.pendulum)}; setpoints extrapolated, coasting '
-            f'after {SETPOINT_TIMEOUT:g} s without')
+            f'{self.plant.drive.describe(self.pendulum)}; {follows}'
+            + (' (simulated time)' if self._sim else ''))
 
     @property
     def state(self):
@@ -166,8 +284,31 @@ class PlantNode(TableNode):
 
     @property
     def receiving(self) -> bool:
-        """Return True once a valid setpoint has arrived, unless they have timed out since."""
+        """Return True once the input has come, unless setpoints have timed out since.
+
+        A valid setpoint (input ``setpoint``), or a valid trajectory (``trajectory``).
+        """
+        if self.input == 'trajectory':
+            return self._trajectory is not None
         return self._last_setpoint is not None and not self._timed_out
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        now = self._now()
+        stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        # The stamp is on the node's ROS clock; its offset from the integration clock is
+        # read now, as the sender read its own when it stamped the message.
+        start = now if stamp == 0 else stamp - (self.get_clock().now().nanoseconds - now)
+        try:
+            self._trajectory = Trajectory(msg, start)
+        except ValueError as exc:
+            self._ignored += 1
+            self.get_logger().warning(f'ignoring trajectory: {exc} ({self._ignored} ignored '
+                                      'so far)', throttle_duration_sec=WARN_PERIOD)
+            return
+        self.trajectories += 1
+        self.debug('trajectory %d taken: %d points, %.6f s, to %r m, starting %.6f s from now',
+                   self.trajectories, len(msg.points), self._trajectory.duration,
+                   self._trajectory.p[-1], (start - now) * 1e-9)
 
     def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
         reason = None
@@ -212,12 +353,13 @@ class PlantNode(TableNode):
             # Shift the origin so the simulation resumes in step with the clock from here.
             skipped = due - self._max_steps
             self.dropped_steps += skipped
+            self.stalls += 1
             self._origin += self._step_ns(skipped)
             due = self._max_steps
-            self.get_logger().warning(
-                f'fell {skipped * self._dt * 1e3:.0f} ms behind real time: paused the '
-                f'simulation for that long ({self.dropped_steps} steps dropped so far)',
-                throttle_duration_sec=WARN_PERIOD)
+            self._log_stalls(self._stall_log.add(now * 1e-9, skipped * self._dt))
+        if self.input == 'trajectory':
+            self._integrate_trajectory(due)
+            return
         # The acceleration drops at the first step that starts a timeout after the last
         # setpoint, also in the middle of a catch-up.
         expiry = (None if self._last_setpoint is None or self._timed_out
@@ -241,7 +383,64 @@ class PlantNode(TableNode):
             self.steps += 1
             self._publish(self._anchor + self._origin + self._step_ns(self.steps))
 
+    def _integrate_trajectory(self, due: int) -> None:
+        starts = [self._origin + self._step_ns(self.steps + k) for k in range(due)]
+        if self._trajectory is None:  # at rest at initial_position until the first one
+            references = [self._setpoint] * due
+        else:
+            references = self._trajectory.references(starts)
+        for reference in references:
+            self._state = self.plant.step(self._state, reference, self._dt)
+            self.steps += 1
+            self._publish(self._anchor + self._origin + self._step_ns(self.steps))
+
+    def _log_stalls(self, report) -> None:
+        """Warn of the stalls counted by the throttle, if it lets a report through."""
+        if report is None:
+            return
+        count, total, longest = report
+        if count == 1:
+            what = f'fell {longest * 1e3:.0f} ms behind the clock: paused the simulation ' \
+                'for that long'
+        else:
+            what = (f'fell behind the clock {count} times since the last report: paused the '
+                    f'simulation for {total * 1e3:.0f} ms in all, the longest '
+                    f'{longest * 1e3:.0f} ms')
+        self.get_logger().warning(f'{what} ({self.dropped_steps} steps dropped so far; '
+                                  f'reported at most every {STALL_REPORT_PERIOD:g} s)')
+
+    def publish_diagnostics(self) -> DiagnosticArray:
+        """Publish the report of the period since the previous one; return it."""
+        now = self._now()
+        self._log_stalls(self._stall_log.flush(now * 1e-9))
+        elapsed, d = self._deltas(now * 1e-9, steps=self.steps, stalls=self.stalls,
+                                  dropped=self.dropped_steps)
+        rtf = health.per_second(d['steps'] * self._dt, elapsed)
+        lost = self.input == 'setpoint' and self._timed_out
+        report = health.simulation_report(rtf, d['stalls'], lost)
+        values = {
+            'rate': repr(self.rate),
+            'real_time_factor': '' if rtf is None else f'{rtf:.4f}',
+            'steps': str(d['steps']),
+            'period': f'{elapsed:.6f}',
+            'stalls': str(d['stalls']),
+            'stalls_total': str(self.stalls),
+            'dropped_steps': str(d['dropped']),
+            'dropped_steps_total': str(self.dropped_steps),
+            'input': self.input,
+            'receiving': str(self.receiving).lower(),
+        }
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            level=bytes([report.level]), name=f'{self.get_name()}: simulation',
+            message=report.message, hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(msg)
+        return msg
+
     def _now(self) -> int:
+        if self._sim:
+            return self.get_clock().now().nanoseconds
         return round(self._monotonic() * 1e9)
 
     def _step_ns(self, steps: int) -> int:

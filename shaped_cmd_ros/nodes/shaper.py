@@ -8,15 +8,61 @@ Topics (relative names, so namespaces and remapping apply)
     ``positions[0]`` [m], ``velocities[0]`` [m/s], ``accelerations[0]`` [m/s^2] and
     ``time_from_start``, the time since the current move began (0 at rest). At rest the
     node keeps streaming the held position with zero velocity and acceleration.
+``joint_trajectory`` (trajectory_msgs/JointTrajectory, published per move)
+    Every move as ros2_control's joint_trajectory_controller takes it: at start-up the
+    rest at ``initial_position``, then each planned, retargeted or stopped move, and the
+    current move again whenever a stall of the stream shifts its time base.
+    ``header.stamp`` is the move's start (its t = 0) on the node's ROS clock,
+    ``joint_names`` is ``[joint_name]``, the points are :func:`shaped_cmd_ros.trajectory.
+    points` of the whole move at ``trajectory_rate`` (``sample_rate`` if 0): every
+    segment end, points at that rate inside shaped segments only, each with position,
+    velocity, acceleration and ``time_from_start``; the controller's quintic
+    interpolation reproduces the move (to 1e-6 m at 20 Hz on the quintuple rig,
+    test_trajectory.py). A retarget keeps the stamp: its points up to the switch are the
+    old move's.
 ``status`` (diagnostic_msgs/DiagnosticStatus, published on every change and every second)
     ``values``: ``state`` (``idle`` or ``moving``), ``method``, ``command_length`` [s],
     ``move_time`` [s] (of the current move, or of the last one when idle), ``goal`` [m],
-    ``position`` [m], ``time_from_start`` [s], ``sample_rate`` [Hz], ``last_rejection``
-    (the reason the latest goal or parameter change was refused, empty if none).
+    ``position`` [m], ``time_from_start`` [s], ``sample_rate`` [Hz], ``stalls`` (of the
+    stream so far), ``last_rejection`` (the reason the latest goal or parameter change
+    was refused, empty if none).
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, published every second)
+    The diagnostic_updater convention: one status named ``<node name>: setpoint
+    stream``, ``hardware_id`` the node's fully qualified name; ``values`` the achieved
+    rate over the last second of the stream's clock against ``sample_rate``, the state,
+    the stalls and the time the moves were shifted by for them, goals refused and design
+    failures of the period. Level OK; WARN when the achieved rate fell below 99 % of
+    ``sample_rate`` or a goal was refused during the period; ERROR when a design failed
+    during it (a goal's planning, or a parameter change's design)
+    (:func:`shaped_cmd_ros.health.stream_report`).
+
+QoS
+---
+Every publisher and subscription takes rclpy's QoS overrides (history, depth,
+reliability) at start-up, for instance ``--ros-args -p
+qos_overrides./setpoint.publisher.reliability:=best_effort``; the overrides are read-only
+parameters of the node (``ros2 param get``). The defaults:
+
+* ``setpoint``: reliable, keep last 10. A reliable publisher serves reliable and
+  best-effort subscribers alike, while a best-effort one leaves every reliable
+  subscriber (rclpy's and rclcpp's default) without a single message, warned only as an
+  incompatible QoS. A consumer of the stream that wants the freshest sample only
+  subscribes best effort, keep last 1, as ``plant_node`` does: no retransmission holds
+  newer samples back behind a lost one, and no queue of stale ones builds up.
+* ``joint_trajectory``: reliable, transient local, keep last 1: every message is a whole
+  move that replaces the one before, and a subscriber that starts late (a controller,
+  the plant) still gets the current one.
+* ``status``: reliable, transient local, keep last 1, for the same reason.
+* ``goal``: reliable, keep last 10: a command must not be lost.
+* ``/diagnostics``: reliable, keep last 10, as diagnostic_updater publishes.
 
 Timing
 ------
-The stream is a timer of period ``1 / sample_rate`` on the steady clock. Each tick
+The stream is a timer of period ``1 / sample_rate`` on the steady clock, or with
+``use_sim_time`` (read at start-up) on the node's ROS clock, which then follows
+``/clock``: the stream's timer and the moves' time are simulated time, and the stream
+stands still while ``/clock`` does. Stamps (``joint_trajectory``, ``/diagnostics``) are
+on the node's ROS clock in either case. Each tick
 publishes the exact value of the move at the tick's own time, read from a monotonic clock:
 ``Move.at(now - move_start)``, with the time rounded to the nanoseconds that
 ``time_from_start`` carries. A late tick therefore publishes the sample for its own time,
@@ -45,6 +91,12 @@ Goals
 * A goal that is not finite, lies outside ``position_limits``, or whose move would pass
   outside them is refused: one warning in the log, the reason in ``last_rejection``; the
   current move goes on.
+
+With ``--ros-args --log-level debug`` (or ``--log-level shaper:=debug``) the node logs its
+decisions at debug level: each goal taken, the move planned (its method, duration and
+end) or the retarget (the time it switches from the move in progress), each stop, each
+accepted parameter change with its values, and each time the moves are re-sent after a
+stall. The per-sample timer never logs.
 
 ROS parameters
 --------------
@@ -78,18 +130,20 @@ import time
 from collections.abc import Callable
 
 from builtin_interfaces.msg import Duration
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from std_msgs.msg import Float64
-from trajectory_msgs.msg import JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from .. import health, trajectory
 from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig
 from ..design import DesignError
-from ..move import PlanningError
+from ..move import Move, PlanningError
 from ..planners import make_planner
-from ..stream import GoalRejected, Setpoint, Stream
+from ..stream import GoalRejected, Setpoint, Stream, switch_time
 from ..worker import DesignWorker
 from .params import TableNode, Topic, read_config, usage, validate_changes
 from .runner import run_node
@@ -100,16 +154,47 @@ TOPICS = (
     Topic('goal', 'std_msgs/msg/Float64', 'subscribed', 'absolute target position [m]'),
     Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'published',
           'p [m], v [m/s], a [m/s^2], time_from_start, at sample_rate (at rest too)'),
+    Topic('joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', 'published',
+          'each move: stamp = its start, [joint_name], points at trajectory_rate'),
     Topic('status', 'diagnostic_msgs/msg/DiagnosticStatus', 'published',
-          'state, method, command_length, move_time, goal, last_rejection, ...'),
+          'state, method, command_length, move_time, goal, stalls, last_rejection, ...'),
+    Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'published',
+          'achieved rate, stalls, refusals, design failures; OK/WARN/ERROR, 1 Hz'),
 )
 #: Longest time [s] that a signal leaves the stream running to bring the machine to rest.
 SHUTDOWN_TIMEOUT = 30.0
-#: Period of the status published when nothing changes [s].
+#: Period of the status published when nothing changes, and of /diagnostics [s].
 STATUS_PERIOD = 1.0
+#: Longest time [s] from a stall of the stream to the move re-sent with its new start.
+STALL_POLL = 0.05
+#: The default QoS of each topic (see the module docstring); the overrides start here.
+SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+TRAJECTORY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
 def _duration(seconds: float) -> Duration:
     sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
     return Duration(sec=int(sec), nanosec=int(nanosec))
+
+
+def trajectory_message(move: Move, stamp_ns: int, joint_name: str, rate: float,
+                       clock_type=ClockType.ROS_TIME) -> JointTrajectory:
+    """Return ``move`` as a JointTrajectory that starts at ``stamp_ns`` [ns].
+
+    The points are :func:`shaped_cmd_ros.trajectory.points` at ``rate`` [Hz].
+    """
+    t, p, v, a = (x.tolist() for x in trajectory.points(move, rate))
+    msg = JointTrajectory(joint_names=[joint_name])
+    msg.header.stamp = Time(nanoseconds=stamp_ns, clock_type=clock_type).to_msg()
+    msg.points = [JointTrajectoryPoint(positions=[pk], velocities=[vk], accelerations=[ak],
+                                       time_from_start=_duration(tk))
+                  for tk, pk, vk, ak in zip(t, p, v, a, strict=True)]
+    return msg
 
 
 class ShaperNode(TableNode):
@@ -122,7 +207,8 @@ class ShaperNode(TableNode):
     Parameters
     ----------
     clock : callable
-        Monotonic seconds of the stream (``time.monotonic``); injectable for tests.
+        Monotonic seconds of the stream (``time.monotonic``); injectable for tests. With
+        ``use_sim_time`` the node's ROS clock takes its place.
     planner : Planner, optional
         The planner of exactly these parameters, designed already (the harness designs
         each once); by default the node designs it.
@@ -158,16 +244,36 @@ class ShaperNode(TableNode):
         # Run-time designs go to a process of their own: none can stall the stream.
         self._worker = DesignWorker(self.interrupt)
         period = 1.0 / self._config.sample_rate
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._sim = self.uses_sim_time()
+        if self._sim:
+            # Simulated seconds from the ROS time at start-up, so that the float keeps
+            # nanoseconds whatever the epoch of /clock.
+            ros, self._epoch = self.get_clock(), self.get_clock().now().nanoseconds
+            clock = lambda: (ros.now().nanoseconds - self._epoch) * 1e-9  # noqa: E731
+        self._stream_clock = clock
         self.stream = Stream(self._config.initial_position, clock, period)
         self._last_setpoint = Setpoint(0.0, self._config.initial_position, 0.0, 0.0)
+        # Bookkeeping of /diagnostics: samples published (the stream thread adds), goals
+        # refused and designs failed (the main thread).
+        self._ticks = 0
+        self._refused_goals = 0
+        self._design_failures = 0
+        self._design_failure = ''
+        self._deltas = health.Deltas(clock())
 
-        self._setpoint_pub = self.create_publisher(JointTrajectoryPoint, 'setpoint', 10)
+        self._setpoint_pub = self.publisher(JointTrajectoryPoint, 'setpoint', SETPOINT_QOS)
+        self._trajectory_pub = self.publisher(JointTrajectory, 'joint_trajectory',
+                                              TRAJECTORY_QOS)
         # Transient local: a monitor that starts late still gets the latest status.
-        self._status_pub = self.create_publisher(
-            DiagnosticStatus, 'status',
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.create_subscription(Float64, 'goal', self._on_goal, 10)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._status_pub = self.publisher(DiagnosticStatus, 'status', STATUS_QOS)
+        self._diagnostics_pub = self.publisher(DiagnosticArray, '/diagnostics',
+                                               DIAGNOSTICS_QOS)
+        self.subscription(Float64, 'goal', self._on_goal, GOAL_QOS)
+        # A stall of the stream (Stream.stalls grew) shifts the move's start: the move is
+        # sent again from the main thread, which looks for one every STALL_POLL (a guard
+        # condition would be immediate, but the events executor takes none).
+        self._stalls_sent = 0
         # The stream's timer lives on a hidden node of its own, spun by an executor on a
         # thread of its own (see main), so that a design in a parameter or goal callback
         # never holds it up. It publishes through this node's publisher: topic names,
@@ -176,15 +282,20 @@ class ShaperNode(TableNode):
         self.stream_node = Node(f'_{self.get_name()}_stream', namespace=self.get_namespace(),
                                 context=self.context, use_global_arguments=False,
                                 start_parameter_services=False, enable_rosout=False)
-        self.stream_node.create_timer(period, self._on_tick, clock=steady)
+        self.stream_node.create_timer(period, self._on_tick,
+                                      clock=self.get_clock() if self._sim else steady)
         self.threaded_nodes = (self.stream_node,)
-        self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
+        self.create_timer(STATUS_PERIOD, self._on_status_timer, clock=steady)
+        self.create_timer(STALL_POLL, self._on_stall, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.publish_status()
+        self._offset = None  # ROS clock minus stream clock [ns] of the current moves
+        self.publish_trajectory(fresh=True)  # the rest at initial_position
         self.get_logger().info(
             f'{self._planner.method} with command_length {self._planner.command_length:.4f} s, '
-            f'{self._config.sample_rate:g} Hz, holding {self._config.initial_position:g} m')
+            f'{self._config.sample_rate:g} Hz, holding {self._config.initial_position:g} m'
+            + (' (simulated time)' if self._sim else ''))
 
     @property
     def config(self) -> ShaperConfig:
@@ -209,37 +320,86 @@ class ShaperNode(TableNode):
         self._setpoint_pub.publish(JointTrajectoryPoint(
             positions=[sp.position], velocities=[sp.velocity],
             accelerations=[sp.acceleration], time_from_start=_duration(sp.time_from_start)))
+        self._ticks += 1
         if ended:
             self.publish_status()
+
+    def _on_stall(self) -> None:
+        if self.stream.stalls == self._stalls_sent:
+            return
+        self._stalls_sent = self.stream.stalls
+        move, start, moving = self.stream.current()
+        if moving:
+            self.debug('stall of the stream (%d so far, %.3f s in all): move re-sent from '
+                       '%.6f s', self.stream.stalls, self.stream.stalled_time, start)
+            self.publish_trajectory()
+
+    def publish_trajectory(self, fresh: bool = False) -> None:
+        """Publish the current move (the rest held when idle) on ``joint_trajectory``.
+
+        The stream clock's times go to the ROS clock by an offset read when ``fresh``
+        (a move from rest), so that a retarget, a stop or a stall of that move keeps
+        its stamp or shifts it by exactly the stall.
+        """
+        move, start, moving = self.stream.current()
+        if not moving:
+            move, start = Move.rest(move.end_position), self._stream_clock()
+        cfg = self._config
+        msg = trajectory_message(move, 0, cfg.joint_name, cfg.points_rate,
+                                 self.get_clock().clock_type)
+        if self._sim:
+            offset = self._epoch
+        elif fresh or self._offset is None:  # read once built: as late as possible
+            offset = self._offset = (self.get_clock().now().nanoseconds
+                                     - round(self._stream_clock() * 1e9))
+        else:
+            offset = self._offset
+        msg.header.stamp = Time(nanoseconds=offset + round(start * 1e9),
+                                clock_type=self.get_clock().clock_type).to_msg()
+        self._trajectory_pub.publish(msg)
 
     # -- goals ------------------------------------------------------------------------
 
     def _on_goal(self, msg: Float64) -> None:
         goal, cfg = msg.data, self._config
         if self._closing:
-            self._reject(f'goal {goal!r} m refused: shutting down')
+            self._refuse_goal(f'goal {goal!r} m refused: shutting down')
             return
         if not math.isfinite(goal):
-            self._reject(f'goal {goal} refused: not a finite position')
+            self._refuse_goal(f'goal {goal} refused: not a finite position')
             return
         if not cfg.within_limits(goal):
-            self._reject(f'goal {goal!r} m refused: outside position_limits '
-                         f'{list(cfg.position_limits)}')
+            self._refuse_goal(f'goal {goal!r} m refused: outside position_limits '
+                              f'{list(cfg.position_limits)}')
             return
-        was_moving = self.stream.moving
+        old, _, was_moving = self.stream.current()
         try:
             move = self.stream.go(goal, self._planner, cfg.position_limits)
-        except (GoalRejected, DesignError) as exc:
-            self._reject(f'goal {goal!r} m refused: {exc}')
+        except DesignError as exc:
+            self._refuse_goal(f'goal {goal!r} m refused: {exc}', design=True)
+            return
+        except GoalRejected as exc:
+            self._refuse_goal(f'goal {goal!r} m refused: {exc}',
+                              design='design failure' in str(exc))
             return
         except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
-            self._reject(f'goal {goal!r} m refused: planning failed: {exc}')
+            self._refuse_goal(f'goal {goal!r} m refused: planning failed: {exc}', design=True)
             return
         if move is None:
+            self.debug('goal %r m taken: nothing to do', goal)
             return
+        if was_moving:
+            self.debug('goal %r m taken: retargeted, switching at t = %.6f s of the move '
+                       'from the move in progress, at rest at %r m at t = %.6f s', goal,
+                       switch_time(old, move), move.end_position, move.duration)
+        else:
+            self.debug('goal %r m taken: %s move from %r m to %r m, %.6f s', goal,
+                       self.stream.planner.method, old.end_position, move.end_position,
+                       move.duration)
         self.get_logger().info(
             f"{'retargeted' if was_moving else 'moving'} to {goal:g} m "
             f'(move time {move.duration:.4f} s from the start of the move)')
+        self.publish_trajectory(fresh=not was_moving)
         self.publish_status()
 
     # -- parameters -------------------------------------------------------------------
@@ -258,7 +418,13 @@ class ShaperNode(TableNode):
             if not (cfg.within_limits(low) and cfg.within_limits(high)):
                 raise ConfigError('position_limits', f'the motion in progress spans '
                                   f'[{low!r}, {high!r}] m, outside {list(cfg.position_limits)}')
-        return cfg, self._worker.design(cfg)
+        if self._config.same_planner(cfg):
+            return cfg, self._planner  # joint_name, trajectory_rate: no design needed
+        try:
+            return cfg, self._worker.design(cfg)
+        except DesignError as exc:
+            self._design_failed(str(exc))
+            raise
 
     def _on_set_parameters(self, changes):
         checked = validate_changes(self, SHAPER_PARAMS, changes, self._design,
@@ -271,6 +437,7 @@ class ShaperNode(TableNode):
             return
         (self._config, self._planner), self._pending = self._pending, None
         names = ', '.join(p.name for p in changes)
+        self.debug('parameters set: %s', ', '.join(f'{p.name} = {p.value!r}' for p in changes))
         self.get_logger().info(
             f'parameters changed ({names}): the next move uses {self._planner.method} with '
             f'command_length {self._planner.command_length:.4f} s')
@@ -285,11 +452,15 @@ class ShaperNode(TableNode):
     def wind_down(self) -> float:
         """Stop taking goals and bring the motion to rest; return the longest wait [s]."""
         self._closing = True
+        old = self.stream.move
         move = self.stream.stop()
         if move is None:
             return 0.0
+        self.debug('stop: switching at t = %.6f s of the move, at rest at %r m at t = %.6f s',
+                   switch_time(old, move), move.end_position, move.duration)
         self.get_logger().info(f'shutting down: stopping at {move.end_position!r} m, at rest '
                                f'{move.duration:.3f} s after the start of the move')
+        self.publish_trajectory()
         return SHUTDOWN_TIMEOUT
 
     @property
@@ -310,6 +481,48 @@ class ShaperNode(TableNode):
         self._last_rejection = reason
         self.publish_status(DiagnosticStatus.WARN, reason)
 
+    def _refuse_goal(self, reason: str, design: bool = False) -> None:
+        self._refused_goals += 1
+        if design:
+            self._design_failed(reason)
+        self._reject(reason)
+
+    def _design_failed(self, reason: str) -> None:
+        self._design_failures += 1
+        self._design_failure = reason
+
+    def _on_status_timer(self) -> None:
+        self.publish_status()
+        self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> DiagnosticArray:
+        """Publish the report of the period since the previous one; return it."""
+        stream, cfg = self.stream, self._config
+        elapsed, d = self._deltas(self._stream_clock(), ticks=self._ticks,
+                                  refused=self._refused_goals, failed=self._design_failures)
+        rate = health.per_second(d['ticks'], elapsed)
+        report = health.stream_report(rate, cfg.sample_rate, d['refused'],
+                                      self._design_failure if d['failed'] else '')
+        values = {
+            'state': 'moving' if stream.moving else 'idle',
+            'sample_rate': repr(cfg.sample_rate),
+            'achieved_rate': '' if rate is None else f'{rate:.3f}',
+            'samples': str(d['ticks']),
+            'period': f'{elapsed:.6f}',
+            'stalls': str(stream.stalls),
+            'stalled_time': repr(stream.stalled_time),
+            'goals_refused': str(d['refused']),
+            'design_failures': str(d['failed']),
+            'method': (stream.planner or self._planner).method,
+        }
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            level=bytes([report.level]), name=f'{self.get_name()}: setpoint stream',
+            message=report.message, hardware_id=self.get_fully_qualified_name(),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(msg)
+        return msg
+
     def publish_status(self, level: bytes = DiagnosticStatus.OK, message: str = '') -> None:
         """Publish the status now (it is also published on every change and every second)."""
         stream = self.stream
@@ -329,6 +542,7 @@ class ShaperNode(TableNode):
             'position': repr(sp.position),
             'time_from_start': repr(sp.time_from_start),
             'sample_rate': repr(self._config.sample_rate),
+            'stalls': str(stream.stalls),
             'last_rejection': self._last_rejection,
         }
         self._status_pub.publish(DiagnosticStatus(
