@@ -25,6 +25,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from shaped_cmd_ros import stream
 from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.design import DesignError
 from shaped_cmd_ros.nodes.plant import MAX_CATCH_UP, PlantNode
@@ -327,7 +328,10 @@ def arrays(msg):
 
 
 def test_the_shaper_publishes_each_move_as_a_joint_trajectory(
-        ros_context, spin_in_background, wait_until):
+        ros_context, spin_in_background, wait_until, monkeypatch):
+    # No stall of the stream here (a busy machine makes some in-process), so that every
+    # message is a move's own; the re-sent ones are the simulated-time test's.
+    monkeypatch.setattr(stream, 'STALL_PERIODS', 10 ** 9)
     node = ShaperNode(context=ros_context, parameter_overrides=overrides(
         SHAPER, joint_name='bridge_x', trajectory_rate=50.0))
     spin_in_background(node.stream_node)
