@@ -175,7 +175,8 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
 
     Shaper and plant share a :class:`StallFreeClock` with a gap of one setpoint period, so
     that a stall of the process pauses both rather than making the plant miss setpoints
-    (with the plant's input ``trajectory``, a gap of :data:`~.nodes.plant.MAX_CATCH_UP`).
+    (with the plant's input ``trajectory``, the plant has one of its own with a gap of
+    :data:`~.nodes.plant.MAX_CATCH_UP`).
 
     Parameters
     ----------
@@ -211,16 +212,18 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
 
     """
     planned = planner.plan(shaper.initial_position, goal)
-    # Following setpoints, the plant must pause with the stream; following the trajectory
-    # on its own clock, it catches up by itself, and only a longer stall may be left out
-    # (the trajectory's stamp goes from one clock to the other over the ROS clock, which a
-    # stall left out while it travels would shift).
-    clock = StallFreeClock(MAX_CATCH_UP if plant.input == 'trajectory'
-                           else 1.0 / shaper.sample_rate)
+    clock = StallFreeClock(1.0 / shaper.sample_rate)
+    # Following setpoints, the plant must pause with the stream: one clock for both.
+    # Following the trajectory on its own clock, the plant catches up by itself, and only
+    # a longer stall may be left out of its clock (the trajectory's start goes from the
+    # shaper's clock to the plant's over the ROS clock, which a stall left out while it
+    # travels would shift); the stream keeps a clock that never stalls it (a stall of the
+    # stream re-sends the move shifted, which the plant would follow).
+    plant_clock = StallFreeClock(MAX_CATCH_UP) if plant.input == 'trajectory' else clock
     nodes = [
         ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
                    parameter_overrides=_overrides(shaper)),
-        PlantNode(clock=clock, context=context, namespace=namespace,
+        PlantNode(clock=plant_clock, context=context, namespace=namespace,
                   parameter_overrides=_overrides(plant)),
         Recorder(plant.input == 'trajectory', context=context, namespace=namespace),
     ]
@@ -263,8 +266,8 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
     t = np.array([_stamp(m) for m in recorder.states]) - start
     q = np.array([m.position for m in recorder.states])
     return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], recorder.peak_acceleration,
-               swing_after(t, q[:, 1:], planned.duration, window), window, clock.left_out,
-               plant.input)
+               swing_after(t, q[:, 1:], planned.duration, window), window,
+               plant_clock.left_out, plant.input)
 
 
 def _overrides(cfg) -> list[Parameter]:

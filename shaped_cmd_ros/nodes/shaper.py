@@ -334,12 +334,16 @@ class ShaperNode(TableNode):
                        '%.6f s', self.stream.stalls, self.stream.stalled_time, start)
             self.publish_trajectory()
 
+    def _read_offset(self) -> None:
+        """Read the ROS clock against the stream clock [ns], for the stamps."""
+        self._offset = self.get_clock().now().nanoseconds - round(self._stream_clock() * 1e9)
+
     def publish_trajectory(self, fresh: bool = False) -> None:
         """Publish the current move (the rest held when idle) on ``joint_trajectory``.
 
-        The stream clock's times go to the ROS clock by an offset read when ``fresh``
-        (a move from rest), so that a retarget, a stop or a stall of that move keeps
-        its stamp or shifts it by exactly the stall.
+        The stream clock's times go to the ROS clock by an offset read when a move
+        starts from rest (or here, when ``fresh``), so that a retarget, a stop or a stall
+        of that move keeps its stamp or shifts it by exactly the stall.
         """
         move, start, moving = self.stream.current()
         if not moving:
@@ -347,13 +351,9 @@ class ShaperNode(TableNode):
         cfg = self._config
         msg = trajectory_message(move, 0, cfg.joint_name, cfg.points_rate,
                                  self.get_clock().clock_type)
-        if self._sim:
-            offset = self._epoch
-        elif fresh or self._offset is None:  # read once built: as late as possible
-            offset = self._offset = (self.get_clock().now().nanoseconds
-                                     - round(self._stream_clock() * 1e9))
-        else:
-            offset = self._offset
+        if fresh:
+            self._read_offset()
+        offset = self._epoch if self._sim else self._offset
         msg.header.stamp = Time(nanoseconds=offset + round(start * 1e9),
                                 clock_type=self.get_clock().clock_type).to_msg()
         self._trajectory_pub.publish(msg)
@@ -375,6 +375,8 @@ class ShaperNode(TableNode):
         old, _, was_moving = self.stream.current()
         try:
             move = self.stream.go(goal, self._planner, cfg.position_limits)
+            if not was_moving and move is not None:
+                self._read_offset()  # at the move's start, before anything takes time
         except DesignError as exc:
             self._refuse_goal(f'goal {goal!r} m refused: {exc}', design=True)
             return
@@ -399,7 +401,7 @@ class ShaperNode(TableNode):
         self.get_logger().info(
             f"{'retargeted' if was_moving else 'moving'} to {goal:g} m "
             f'(move time {move.duration:.4f} s from the start of the move)')
-        self.publish_trajectory(fresh=not was_moving)
+        self.publish_trajectory()
         self.publish_status()
 
     # -- parameters -------------------------------------------------------------------
