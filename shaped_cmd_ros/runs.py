@@ -36,9 +36,10 @@ class Run:
     theta : numpy.ndarray
         (K, N) cable angles [rad], top to bottom.
     peak_acceleration : float
-        Largest |acceleration| of the setpoints the plant received [m/s^2]: the input
-        of the pendulum (the trolley's recorded velocity also holds the ideal drive's
-        corrections onto each setpoint, which the pendulum never feels).
+        Largest |acceleration| of the setpoints the plant received [m/s^2], or of the
+        trajectory points (input ``trajectory``): the input of the pendulum (the
+        trolley's recorded velocity also holds the ideal drive's corrections onto each
+        setpoint, which the pendulum never feels).
     swing : float
         Max |theta_i| over every cable and over the window after the move [rad].
     window : float
@@ -46,6 +47,9 @@ class Run:
     left_out : float
         Stall time that the shared clock left out [s] (0 when the machine kept up, and
         offline).
+    input : str
+        What the plant followed: ``setpoint`` or ``trajectory`` (offline: the exact move
+        sampled at the plant's rate, ``setpoint``).
 
     """
 
@@ -58,7 +62,7 @@ class Run:
     swing: float
     window: float
     left_out: float
-
+    input: str = 'setpoint'
 
 
 def swing_after(t, theta, start: float, window: float) -> float:

@@ -26,13 +26,16 @@ def test_defaults_follow_the_interface():
     assert (cfg.frequency_tolerance, cfg.residual_tolerance) == (0.0, 0.05)
     assert cfg.max_command_length == 60.0 and cfg.damping_tolerance == 0.0
     assert (cfg.initial_position, cfg.position_limits) == (0.0, ())
+    assert (cfg.joint_name, cfg.trajectory_rate, cfg.points_rate) == ('trolley', 0.0, 500.0)
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
     assert {p.name for p in PLANT_PARAMS} == {
         'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'initial_position', 'drive',
-        'trolley_mass', 'drive_bandwidth', 'drive_damping', 'drive_feedforward', 'max_force'}
+        'trolley_mass', 'drive_bandwidth', 'drive_damping', 'drive_feedforward', 'max_force',
+        'input'}
     plant = PlantConfig.from_values({'masses': [1.0], 'lengths': [1.0]})
     assert (plant.drive, plant.trolley_mass, plant.drive_bandwidth) == ('ideal', 0.0, 0.0)
     assert (plant.drive_damping, plant.drive_feedforward, plant.max_force) == (0.7, True, 0.0)
+    assert plant.input == 'setpoint'
 
 
 def test_integers_are_accepted_for_doubles():
@@ -84,6 +87,9 @@ def test_integers_are_accepted_for_doubles():
     ({'damping_tolerance': 0.1, 'method': 'zv'}, 'damping_tolerance', 'only by pic, wic'),
     ({'damping_tolerance': 0.1, 'minimum_time': True}, 'minimum_time', 'damping_tolerance'),
     ({'command_length': 61.0}, 'command_length', 'exceeds max_command_length 60 s'),
+    ({'joint_name': ''}, 'joint_name', 'must not be empty'),
+    ({'trajectory_rate': -1.0}, 'trajectory_rate', r'must be in \[0, 100000\]'),
+    ({'joint_name': 3}, 'joint_name', 'expected a string'),
 ])
 def test_bad_shaper_values_name_the_parameter(change, name, words):
     with pytest.raises(ConfigError, match=words) as info:
@@ -102,6 +108,7 @@ def test_bad_shaper_values_name_the_parameter(change, name, words):
     ({'drive': 'servo', 'trolley_mass': 2.0, 'drive_bandwidth': 2.0, 'drive_damping': 0.0},
      'drive_damping'),
     ({'max_force': -1.0}, 'max_force'), ({'drive_feedforward': 1}, 'drive_feedforward'),
+    ({'input': 'setpoints'}, 'input'), ({'input': 1.0}, 'input'),
 ])
 def test_bad_plant_values(change, name):
     with pytest.raises(ConfigError) as info:

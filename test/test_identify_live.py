@@ -25,7 +25,10 @@ def test_live_test_move_identifies_the_quintuple_rig(capfd, ros_context, spin_in
         Parameter('max_acceleration', value=0.5), Parameter('max_velocity', value=0.03)])
     plant = PlantNode(context=ros_context, namespace=namespace, parameter_overrides=[
         Parameter('masses', value=MASSES), Parameter('lengths', value=LENGTHS),
-        Parameter('joint_damping', value=DAMPING)])
+        Parameter('joint_damping', value=DAMPING),
+        # The trajectory sampled on the plant's clock: the stream's jitter on a busy
+        # machine would otherwise excite the record with spurious content.
+        Parameter('input', value='trajectory')])
     spin_in_background(shaper, plant)
     spin_in_background(shaper.stream_node)
     code = cli.main(['--move', '0.05', '--duration', '6', '--json',
