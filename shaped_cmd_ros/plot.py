@@ -164,3 +164,43 @@ def plot_workflow(path: str, workflow) -> None:
     for ax in axes.ravel():
         ax.grid(True, which='both', alpha=0.3)
     _save(fig, path, dpi=110)
+
+
+def plot_identification(path: str, record, result) -> None:
+    """Draw the record, the fitted response and the spectrum with the modes marked.
+
+    ``record`` is an :class:`~shaped_cmd_ros.identify.Record`, ``result`` its
+    :class:`~shaped_cmd_ros.identify.Identification`.
+    """
+    import matplotlib.pyplot as plt
+    import scipy.signal
+
+    fig, axes = _figure(3, figsize=(9, 9))
+    axes = axes[:, 0]
+    axes[0].plot(record.t, record.trolley, color='k')
+    axes[0].set_ylabel('trolley [m]')
+    for ax in axes[:2]:
+        ax.axvspan(*result.window, color='0.92')
+    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for c in range(record.channels):
+        colour = colours[c % len(colours)]
+        axes[1].plot(record.t, np.degrees(record.theta[:, c]), color=colour, lw=0.6,
+                     label=f'theta_{c + 1}')
+        axes[1].plot(result.t, np.degrees(result.fitted[:, c]), color=colour, lw=1.2,
+                     ls='--')
+    axes[1].set_ylabel('angle [deg] (dashed: fit)')
+    axes[1].set_xlabel('t [s] (shaded: analysis window)')
+    axes[1].legend(fontsize=7, ncol=min(record.channels, 6), loc='upper right')
+    dt = result.t[1] - result.t[0]
+    f, power = scipy.signal.periodogram(result.measured - result.measured.mean(axis=0),
+                                        fs=1.0 / dt, window='hann', axis=0)
+    axes[2].semilogy(2.0 * np.pi * f[1:], power[1:].sum(axis=1), color='k', lw=0.8)
+    for i, m in enumerate(result.modes, 1):
+        axes[2].axvline(m.omega, color='tab:red' if not m.uncertain else '0.6', ls=':')
+        axes[2].annotate(f'{i}: {m.omega:.4g}', (m.omega, 1.0), xycoords=('data',
+                         'axes fraction'), fontsize=7, rotation=90, va='top', ha='right')
+    axes[2].set_xlabel('omega [rad/s] (dotted: identified modes, grey: uncertain)')
+    axes[2].set_ylabel('power of the window [rad^2/Hz]')
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    _save(fig, path, dpi=110)

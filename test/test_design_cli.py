@@ -10,7 +10,7 @@ import installed
 import numpy as np
 import pytest
 
-from shaped_cmd_ros.cli import design
+from shaped_cmd_ros.cli import design, tool
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 
@@ -163,7 +163,7 @@ def test_a_closed_pipe_ends_design_quietly():
     err = proc.stderr.read()
     proc.wait(timeout=60)
     assert head[0] == 't,position,velocity,acceleration\n' and len(head[2].split(',')) == 4
-    assert proc.returncode == design.BROKEN_PIPE == 141 and err == '', err
+    assert proc.returncode == tool.BROKEN_PIPE == 141 and err == '', err
 
 
 def test_refused_goals_print_every_digit(capsys):

@@ -44,6 +44,7 @@ from ..harness import SWING_WINDOW, Run, run_move
 from ..nodes.runner import stop_on_signals
 from ..planners import METHODS, make_planner
 from ..workflow import BAND, FREE_RESPONSE, TEST_MOVE
+from .tool import run_tool
 
 REFERENCE = 'torb'
 #: Every registered method, the reference first: the table gives the others relative to it.
@@ -192,19 +193,8 @@ def run(argv) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point: one clear error line and exit code 2 for bad input, no traceback."""
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        return run(argv)
-    except (ConfigError, DesignError) as exc:
-        print(f'demo: error: {exc}', file=sys.stderr)
-        return 2
-    except RuntimeError as exc:
-        print(f'demo: error: {exc}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print('demo: interrupted', file=sys.stderr)
-        return 130
+    """Entry point: one clear error line and exit code 2 for bad input (:mod:`.tool`)."""
+    return run_tool('demo', run, argv)
 
 
 if __name__ == '__main__':

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 import numpy as np
@@ -19,6 +18,7 @@ from ..analysis import compare, sample_times, summarize
 from ..config import ConfigError, ShaperConfig, parse_ros_args
 from ..design import DesignError
 from ..planners import METHODS, make_planner
+from .tool import run_tool
 
 NODE_NAME = 'shaper'
 
@@ -125,35 +125,11 @@ def run(argv) -> int:
     return 0
 
 
-#: Exit code when the reader of stdout has gone (``design --csv - | head``): that of a
-#: tool that SIGPIPE ended, 128 + 13, which a shell only shows with ``set -o pipefail``.
-BROKEN_PIPE = 141
 
 
 def main(argv=None) -> int:
-    """Entry point: one clear error line and exit code 2 for bad input, no traceback.
-
-    A file that cannot be written (``--csv``, ``--plot``) is bad input too. When stdout's
-    reader goes away (``--csv - | head -3``) the tool ends quietly, as Unix tools do, with
-    :data:`BROKEN_PIPE`.
-    """
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        return run(argv)
-    except (ConfigError, DesignError) as exc:
-        print(f'design: error: {exc}', file=sys.stderr)
-        return 2
-    except BrokenPipeError:
-        # Python would report the failed flush of stdout at exit: point it at /dev/null.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-        return BROKEN_PIPE
-    except OSError as exc:
-        print(f'design: error: cannot write {exc.filename}: {exc.strerror}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+    """Entry point: one clear error line and exit code 2 for bad input (:mod:`.tool`)."""
+    return run_tool('design', run, argv)
 
 
 if __name__ == '__main__':

@@ -24,7 +24,8 @@ import sys
 import numpy as np
 
 from ..config import ConfigError, parse_ros_args
-from ..identify import COVERAGE, Identification, IdentifyError, Record, identify, read_csv
+from ..identify import COVERAGE, Identification, IdentifyError, identify, read_csv
+from .tool import run_tool
 
 NODE_NAME = 'identify'
 #: Default test move of the live mode [m] and free response recorded after it [s].
@@ -108,44 +109,6 @@ def shaper_yaml(result: Identification, source: str) -> str:
     return '\n'.join(lines)
 
 
-def plot(path: str, record: Record, result: Identification) -> None:
-    """Draw the record, the fitted response and the spectrum with the modes marked."""
-    import matplotlib
-    matplotlib.use('Agg')  # files only: works without a display
-    import matplotlib.pyplot as plt
-    import scipy.signal
-
-    fig, axes = plt.subplots(3, 1, figsize=(9, 9), constrained_layout=True)
-    axes[0].plot(record.t, record.trolley, color='k')
-    axes[0].set_ylabel('trolley [m]')
-    for ax in axes[:2]:
-        ax.axvspan(*result.window, color='0.92')
-    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
-    for c in range(record.channels):
-        colour = colours[c % len(colours)]
-        axes[1].plot(record.t, np.degrees(record.theta[:, c]), color=colour, lw=0.6,
-                     label=f'theta_{c + 1}')
-        axes[1].plot(result.t, np.degrees(result.fitted[:, c]), color=colour, lw=1.2,
-                     ls='--')
-    axes[1].set_ylabel('angle [deg] (dashed: fit)')
-    axes[1].set_xlabel('t [s] (shaded: analysis window)')
-    axes[1].legend(fontsize=7, ncol=min(record.channels, 6), loc='upper right')
-    dt = result.t[1] - result.t[0]
-    f, power = scipy.signal.periodogram(result.measured - result.measured.mean(axis=0),
-                                        fs=1.0 / dt, window='hann', axis=0)
-    axes[2].semilogy(2.0 * np.pi * f[1:], power[1:].sum(axis=1), color='k', lw=0.8)
-    for i, m in enumerate(result.modes, 1):
-        axes[2].axvline(m.omega, color='tab:red' if not m.uncertain else '0.6', ls=':')
-        axes[2].annotate(f'{i}: {m.omega:.4g}', (m.omega, 1.0), xycoords=('data',
-                         'axes fraction'), fontsize=7, rotation=90, va='top', ha='right')
-    axes[2].set_xlabel('omega [rad/s] (dotted: identified modes, grey: uncertain)')
-    axes[2].set_ylabel('power of the window [rad^2/Hz]')
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def run(argv) -> int:
     """Run the tool on ``argv`` (without the program name); return the exit code."""
     # The tool has no parameters of its own; reading them checks the files and overrides,
@@ -163,33 +126,20 @@ def run(argv) -> int:
         record, source = record_live(argv, args.move, args.duration), 'a live test move'
     result = identify(record, modes=args.modes, window=args.window,
                       max_frequency=args.max_frequency)
-    try:
-        if args.yaml:
-            text = shaper_yaml(result, source)
-            with open(args.yaml, 'w', encoding='utf-8') as f:
-                f.write(text)
-        if args.plot:
-            plot(args.plot, record, result)
-    except OSError as exc:
-        raise IdentifyError(f'cannot write {exc.filename}: {exc.strerror}') from None
+    if args.yaml:
+        text = shaper_yaml(result, source)
+        with open(args.yaml, 'w', encoding='utf-8') as f:
+            f.write(text)
+    if args.plot:
+        from ..plot import plot_identification
+        plot_identification(args.plot, record, result)
     print(json.dumps(result.as_dict()) if args.json else table(result))
     return 0
 
 
 def main(argv=None) -> int:
-    """Entry point: one clear error line and exit code 2 for bad input, no traceback."""
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        return run(argv)
-    except (ConfigError, IdentifyError) as exc:
-        print(f'identify: error: {exc}', file=sys.stderr)
-        return 2
-    except RuntimeError as exc:
-        print(f'identify: error: {exc}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print('identify: interrupted', file=sys.stderr)
-        return 130
+    """Entry point: one clear error line and exit code 2 for bad input (:mod:`.tool`)."""
+    return run_tool('identify', run, argv, bad_input=(IdentifyError,))
 
 
 if __name__ == '__main__':

@@ -34,6 +34,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from ..cli.tool import error_line
 from ..config import ConfigError, parse_ros_args
 from ..design import DesignError
 from .params import asks_for_help
@@ -47,9 +48,7 @@ SWITCH_INTERVAL = 2.5e-4
 
 def error(program: str, message: str) -> int:
     """Print ``program: error: message`` on one line to stderr; return exit code 2."""
-    # One line, whatever the message: a YAML error, for one, spans several.
-    print(f'{program}: error: ' + ' '.join(line.strip() for line in message.splitlines()),
-          file=sys.stderr)
+    print(error_line(program, message), file=sys.stderr)
     return 2
 
 
