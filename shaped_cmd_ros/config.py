@@ -386,19 +386,15 @@ class PlantConfig:
     @classmethod
     def from_values(cls, values: dict) -> PlantConfig:
         """Validate a mapping of parameter names to values."""
+        # Imported here: the plant's compiled kernels cost the shaper's tools 0.4 s of import.
+        from .plant.pendulum import Pendulum
+
         cfg = cls(**_checked(PLANT_PARAMS, values))
-        if not cfg.masses:
-            raise ConfigError('masses', 'at least one mass is required')
-        if len(cfg.lengths) != len(cfg.masses):
-            raise ConfigError('lengths', f'expected {len(cfg.masses)} values (one per mass), '
-                              f'got {len(cfg.lengths)}')
-        for name in ('masses', 'lengths'):
-            if any(x <= 0.0 for x in getattr(cfg, name)):
-                raise ConfigError(name, 'must be > 0')
-        if len(cfg.joint_damping) not in (1, len(cfg.masses)):
-            raise ConfigError('joint_damping', f'expected 1 or {len(cfg.masses)} values')
-        if any(c < 0.0 for c in cfg.joint_damping):
-            raise ConfigError('joint_damping', 'must be >= 0')
+        try:  # the model's own checks: masses, lengths, one damping for all or one a joint
+            Pendulum(cfg.masses, cfg.lengths, cfg.gravity, cfg.joint_damping)
+        except ValueError as exc:
+            name, _, reason = str(exc).partition(': ')
+            raise ConfigError(name, reason) from None
         if cfg.drive not in DRIVES:
             raise ConfigError('drive', f"expected one of {', '.join(DRIVES)}, got {cfg.drive!r}")
         if cfg.drive == 'servo':

@@ -41,11 +41,7 @@ class Modes:
             raise ValueError('natural_frequencies: at least one mode is required')
         if np.any(w <= 0.0):
             raise ValueError(f'natural_frequencies: must be > 0 rad/s, got {w.tolist()}')
-        if z.size == 1:
-            z = np.full(w.size, z[0])
-        if z.size != w.size:
-            raise ValueError(f'damping_ratios: expected 1 or {w.size} values (one per mode), '
-                             f'got {z.size}')
+        z = one_or_each(z, w.size, 'damping_ratios', 'mode')
         if np.any(z < 0.0) or np.any(z >= 1.0):
             raise ValueError(f'damping_ratios: must satisfy 0 <= zeta < 1, got {z.tolist()}')
         order = np.argsort(w, kind='stable')
@@ -84,6 +80,25 @@ class Modes:
         """Return the union of two sets of modes (for instance with virtual frequencies)."""
         return Modes(np.concatenate([self.omega, other.omega]),
                      np.concatenate([self.zeta, other.zeta]))
+
+
+def one_or_each(values: np.ndarray, count: int, name: str, each: str) -> np.ndarray:
+    """Return ``values`` (1-D) as ``count`` values: a single one repeated, or one per item.
+
+    The one rule for "one value for all, or one per mode / joint" of the package.
+
+    Raises
+    ------
+    ValueError
+        ``name: expected 1 or count values (one per each), got k``.
+
+    """
+    if values.size == 1:
+        return np.full(count, values[0])
+    if values.size != count:
+        raise ValueError(f'{name}: expected 1 or {count} values (one per {each}), '
+                         f'got {values.size}')
+    return values
 
 
 def _as_vector(values, name) -> np.ndarray:

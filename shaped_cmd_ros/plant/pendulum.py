@@ -53,7 +53,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 
-from ..modes import Modes
+from ..modes import Modes, one_or_each
 from . import kernels
 
 # RK4 substeps per sample. At 1 kHz one is plenty: on the quintuple rig the RK4 error is
@@ -117,11 +117,7 @@ class Pendulum:
             raise ValueError(f'gravity: expected a number, got {self.gravity!r}') from None
         if not (np.isfinite(gravity) and gravity > 0.0):
             raise ValueError(f'gravity: must be finite and > 0 m/s^2, got {gravity}')
-        if damping.size == 1:
-            damping = np.full(masses.size, damping[0])
-        if damping.size != masses.size:
-            raise ValueError(f'joint_damping: expected 1 or {masses.size} values '
-                             f'(one per joint), got {damping.size}')
+        damping = one_or_each(damping, masses.size, 'joint_damping', 'joint')
         if np.any(damping < 0.0):
             raise ValueError(f'joint_damping: must be >= 0 N m s/rad, got {damping.tolist()}')
         object.__setattr__(self, 'masses', tuple(masses.tolist()))
