@@ -15,7 +15,7 @@ from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.move import Move, PolySegment
 from shaped_cmd_ros.planners import make_planner
 from shaped_cmd_ros.residual import residual
-from shaped_cmd_ros.stream import STALL_PERIODS, GoalRejected, Stream
+from shaped_cmd_ros.stream import STALL_PERIODS, GoalRejected, Setpoint, Stream
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 CFG = ShaperConfig.from_values(load_params_file(QUINTUPLE, 'shaper'))
@@ -32,8 +32,8 @@ def pic():
 def test_stream_publishes_the_move_at_the_clock_time_whatever_the_tick_times(pic, manual_clock):
     clock = manual_clock
     stream = Stream(0.0, clock, 1.0 / RATE)
-    assert stream.sample() == (stream.sample()[0], False)
-    assert stream.sample()[0].position == 0.0 and not stream.moving
+    # At rest: the held position, no time, no motion, not the end of a move.
+    assert stream.sample() == (Setpoint(0.0, 0.0, 0.0, 0.0), False) and not stream.moving
     move = stream.go(0.2, pic)
     assert stream.moving and move.end_position == pytest.approx(0.2, abs=1e-12)
     start = clock.now
