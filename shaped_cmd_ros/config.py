@@ -79,6 +79,9 @@ SHAPER_PARAMS = (
     Param('residual_tolerance', 'double', 0.05,
           'allowed residual of every mode over that of an unshaped velocity step [-]',
           high=1.0, above=0.0),
+    Param('velocity_timeout', 'double', 0.5,
+          'operator assist: with no velocity_command for this long, a shaped stop [s], '
+          '0: none', 0.0, math.inf),
     Param('initial_position', 'double', 0.0, 'position at start-up [m]', read_only=True),
     Param('position_limits', 'double[]', [], '[min, max] goal positions [m], []: none'),
 )
@@ -242,6 +245,7 @@ class ShaperConfig:
     extra_frequencies: tuple = ()
     frequency_tolerance: float = 0.0
     residual_tolerance: float = 0.05
+    velocity_timeout: float = 0.5
     initial_position: float = 0.0
     position_limits: tuple = field(default=())
 

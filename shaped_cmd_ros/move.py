@@ -8,6 +8,7 @@ analysis and the tests sample moves and never ask which method made them.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,9 @@ from .commands.shape import Shape
 #: extremum missed is below max|a'| h^3 / 8 (h = tau / (points * terms); 1e-12 m and less
 #: for the shapes here).
 STATIONARY_POINTS_PER_TERM = 32
+#: Largest |velocity| [m/s] at a segment boundary that counts as rest: the closed-form
+#: sums of a move meet zero to rounding (Move.of accepts 1e-9 at a goal).
+REST_VELOCITY = 1e-9
 
 
 class PlanningError(ValueError):
@@ -80,6 +84,16 @@ class PolySegment:
 
 
 @dataclass(frozen=True)
+class Cruise(PolySegment):
+    """A cruise that follows a velocity change of the operator assist: the modes at rest.
+
+    The same motion as ``PolySegment(duration)``; the type tells the planners whose moves
+    also hold zero acceleration where the modes are not at rest (the pauses inside an
+    impulse-shaped staircase) that a new velocity change may start anywhere in it.
+    """
+
+
+@dataclass(frozen=True)
 class ShapedSegment:
     """``a(t) = (dv / tau) g(t / tau)``: a unit-integral shape scaled to change v by dv.
 
@@ -127,6 +141,11 @@ def _scan_grid(terms: int) -> np.ndarray:
 class Move:
     """A move from (position, velocity) through its segments, with exact kinematics.
 
+    A move that ends at rest holds its end position from then on; one that ends at a
+    velocity (beyond :data:`REST_VELOCITY`: :attr:`cruising`) goes on cruising at it for
+    ever, as :meth:`sample` and :meth:`at` extrapolate it: the open-ended cruise of the
+    operator assist.
+
     Attributes
     ----------
     position, velocity : float
@@ -164,26 +183,35 @@ class Move:
 
         """
         segments = tuple(seg for seg in segments if seg.duration > 0.0)
-        starts = np.zeros(len(segments) + 1)
-        state = np.zeros((len(segments) + 1, 2))
-        state[0] = position, velocity
-        for i, seg in enumerate(segments):
-            _, dv, dp = seg.kinematics(np.array([seg.duration]))
-            p, v = state[i]
-            state[i + 1] = p + v * seg.duration + dp[0], v + dv[0]
-            starts[i + 1] = starts[i] + seg.duration
-        if goal is not None:
-            scale = max(1.0, abs(goal), abs(position))
-            if abs(state[-1, 0] - goal) > 1e-9 * scale or abs(state[-1, 1]) > 1e-9:
-                raise PlanningError(f'the plan ends at {state[-1, 0]!r} m, {state[-1, 1]!r} m/s, '
-                                    f'not at rest at {goal!r} m')
-            state[-1] = goal, 0.0
         degree = max([len(seg.coeffs) for seg in segments if isinstance(seg, PolySegment)],
                      default=1)
         poly = np.zeros((len(segments), degree))
         for i, seg in enumerate(segments):
             if isinstance(seg, PolySegment):
                 poly[i, :len(seg.coeffs)] = seg.coeffs
+        durations = np.array([seg.duration for seg in segments], dtype=float)
+        # The change of v and p over each segment: the polynomial ones all at once (a
+        # staircase has thousands), the others from their own closed form.
+        k = np.arange(degree)
+        rise = poly * durations[:, None] ** (k + 1) / (k + 1)
+        dv = np.sum(rise, axis=1)
+        dp = np.sum(rise * durations[:, None] / (k + 2), axis=1)
+        for i, seg in enumerate(segments):
+            if not isinstance(seg, PolySegment):
+                _, dv_i, dp_i = seg.kinematics(np.array([seg.duration]))
+                dv[i], dp[i] = dv_i[0], dp_i[0]
+        # Sequential sums (cumsum adds in order): the states of a common prefix of
+        # segments are the same in every move that has it.
+        v = np.cumsum(np.concatenate([[velocity], dv]))
+        p = np.cumsum(np.concatenate([[position], v[:-1] * durations + dp]))
+        starts = np.cumsum(np.concatenate([[0.0], durations]))
+        state = np.column_stack([p, v])
+        if goal is not None:
+            scale = max(1.0, abs(goal), abs(position))
+            if abs(state[-1, 0] - goal) > 1e-9 * scale or abs(state[-1, 1]) > 1e-9:
+                raise PlanningError(f'the plan ends at {state[-1, 0]!r} m, {state[-1, 1]!r} m/s, '
+                                    f'not at rest at {goal!r} m')
+            state[-1] = goal, 0.0
         return cls(float(position), float(velocity), segments, starts, state, poly)
 
     @classmethod
@@ -205,6 +233,11 @@ class Move:
     def end_velocity(self) -> float:
         """Return the final velocity [m/s]."""
         return float(self.state[-1, 1])
+
+    @property
+    def cruising(self) -> bool:
+        """Return True if the move ends in a cruise that never ends (not at rest)."""
+        return abs(self.end_velocity) > REST_VELOCITY
 
     def sample(self, t):
         """Return (position, velocity, acceleration) at times t [s] from the move's start.
@@ -304,23 +337,27 @@ class Move:
         return float(self.starts[i + 1])
 
     def extent(self, t0: float = 0.0) -> tuple[float, float]:
-        """Return the lowest and highest position [m] of the move from t0 [s] to its end.
+        """Return the lowest and highest position [m] of the move from t0 [s] on.
 
         Exact to rounding (a shaped segment's to the bound of
         :data:`STATIONARY_POINTS_PER_TERM`): the extrema lie at segment ends, at t0, or
         where the velocity changes sign inside a segment, which each segment finds from
         its own closed form. The cost depends on the number of segments, never on the
-        distance or the duration.
+        distance or the duration. A :attr:`cruising` move is unbounded in the direction
+        of its end velocity.
         """
-        t0 = min(max(t0, 0.0), self.duration)
+        t0 = min(max(t0, 0.0), self.duration) if not self.cruising else max(t0, 0.0)
         first = self.segment_at(t0)
-        times = [t0, self.duration]
+        times = [t0, max(t0, self.duration)]
         for i in range(first, len(self.segments)):
             times.extend(self.starts[i] + self.segments[i].stationary(self.state[i, 1]))
             times.append(self.starts[i + 1])
         t = np.array(times)
         p = self.sample(t[t >= t0])[0]
-        return float(p.min()), float(p.max())
+        low, high = float(p.min()), float(p.max())
+        if self.cruising:
+            return (low, math.inf) if self.end_velocity > 0.0 else (-math.inf, high)
+        return low, high
 
     def state_at(self, t: float) -> tuple[float, float]:
         """Return (position, velocity) at t [s]."""

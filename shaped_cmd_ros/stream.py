@@ -76,6 +76,10 @@ class Stream:
         self._retarget_cost = 0.05
         self._last_sample = None  # clock time of the latest sample of a move [s]
         self.last_move: Move | None = None
+        # Operator assist: (velocity, limits) of the latest accepted request and its
+        # clock time, while the motion is the assist's; None otherwise.
+        self._request = None
+        self._request_time = -math.inf
         #: Stalls of the stream (gaps beyond :data:`STALL_PERIODS`) and the time the
         #: moves were shifted by for them [s].
         self.stalls = 0
@@ -124,10 +128,11 @@ class Stream:
                 self.stalled_time += shift
             self._last_sample = now
             t = round((now - self._start) * 1e9) / 1e9
-            if t >= move.duration:
+            if t >= move.duration and not move.cruising:
                 self._move = Move.rest(move.end_position)
                 self._moving = False
                 self._planner = None
+                self._request = None
                 return Setpoint(0.0, move.end_position, 0.0, 0.0), True
             self._last_t = t
         # Moves are immutable: sampling outside the lock keeps a goal from waiting on it.
@@ -174,6 +179,61 @@ class Stream:
 
         return self._install(compute, planner, limits, f'replanning to {goal!r} m')
 
+    def velocity(self, velocity: float, planner, limits: tuple = ()) -> Move | None:
+        """Operator assist: change the cruise velocity to ``velocity`` [m/s].
+
+        The move in progress (a goal's or the assist's) is continued by its own planner's
+        ``change_velocity`` (from the first instant its modes are at rest, then one
+        velocity change and a cruise: see :mod:`.planners.assist`); when idle,
+        ``planner`` starts from rest. The velocity is clamped to +-cruise_velocity, a
+        request of zero is a stop, and with ``limits`` the motion stops at the limit
+        ahead by itself. A request equal to the latest accepted one (same velocity and
+        limits) during its motion changes nothing: it only counts for :meth:`expire`.
+
+        Returns
+        -------
+        Move or None
+            The move now streamed, or None if the request asked for no change.
+
+        Raises
+        ------
+        GoalRejected
+            The new motion would leave ``limits`` (a planner defect), or replanning
+            kept falling behind.
+        ValueError
+            A velocity that is not finite, or from the planner.
+
+        """
+        request = (velocity, tuple(limits))
+        with self._lock:
+            if self._moving and self._request == request:
+                self._request_time = self._clock()
+                return None
+
+        def compute(move, moving, own, t):
+            if moving:
+                return own.change_velocity(move, t, velocity, limits)
+            new = planner.change_velocity(move, 0.0, velocity, limits)
+            return new if new.duration > 0.0 else None
+
+        return self._install(compute, planner, limits,
+                             f'changing the velocity to {velocity!r} m/s',
+                             request if velocity != 0.0 else None)
+
+    def expire(self, timeout: float) -> Move | None:
+        """Stop the assist's motion if no request came for ``timeout`` [s] (0: never).
+
+        Returns
+        -------
+        Move or None
+            The stop now streamed, or None.
+
+        """
+        with self._lock:
+            due = (timeout > 0.0 and self._request is not None
+                   and self._clock() - self._request_time >= timeout)
+        return self.stop() if due else None
+
     def stop(self) -> Move | None:
         """Bring the move in progress to rest as early as its planner allows.
 
@@ -192,12 +252,14 @@ class Stream:
 
         return self._install(compute, None, (), 'stopping')
 
-    def _install(self, compute, planner, limits: tuple, what: str) -> Move | None:
+    def _install(self, compute, planner, limits: tuple, what: str,
+                 request=None) -> Move | None:
         """Install ``compute(move, moving, own planner, t)`` as the move streamed.
 
         t is the earliest switch time on the move's own time (now plus a lead); the new
         move is installed only if no sample past t has gone out, else computed again
-        further ahead, at most :data:`RETARGET_ATTEMPTS` times.
+        further ahead, at most :data:`RETARGET_ATTEMPTS` times. ``request`` is the
+        assist's request that the move serves, None for anything else (a goal, a stop).
         """
         lead = max(2.0 * self._period, 2.0 * self._retarget_cost)
         for _ in range(RETARGET_ATTEMPTS):
@@ -226,6 +288,7 @@ class Stream:
                 self._move = new
                 self._moving = True
                 self.last_move = new
+                self._request, self._request_time = request, now
                 return new
         raise GoalRejected(f'{what} kept falling behind the stream')
 

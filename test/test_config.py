@@ -14,6 +14,7 @@ from shaped_cmd_ros.config import (
     parse_ros_args,
     ros_args_without_parameters,
 )
+from shaped_cmd_ros.planners import METHODS
 
 BASE = {'natural_frequencies': [4.71, 10.3], 'max_acceleration': 0.9, 'max_velocity': 0.3}
 
@@ -25,6 +26,10 @@ def test_defaults_follow_the_interface():
     assert (cfg.command_length, cfg.minimum_time, cfg.derivative_modes) == (0.0, False, ())
     assert (cfg.frequency_tolerance, cfg.residual_tolerance) == (0.0, 0.05)
     assert (cfg.initial_position, cfg.position_limits) == (0.0, ())
+    assert cfg.velocity_timeout == 0.5  # every method takes it
+    assert all(ShaperConfig.from_values(
+        {**BASE, 'method': m, 'velocity_timeout': 0.0}).velocity_timeout == 0.0
+        for m in METHODS)
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
     assert {p.name for p in PLANT_PARAMS} == {
         'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'initial_position', 'drive',
@@ -76,6 +81,7 @@ def test_integers_are_accepted_for_doubles():
     ({'command_length': 1.5, 'method': 'zv'}, 'command_length', 'only by pic, wic'),
     ({'derivative_modes': [1], 'method': 'torb'}, 'derivative_modes', 'default ()'),
     ({'max_velocityy': 1.0}, 'max_velocityy', 'unknown parameter'),
+    ({'velocity_timeout': -0.1}, 'velocity_timeout', r'must be in \[0, inf\]'),
 ])
 def test_bad_shaper_values_name_the_parameter(change, name, words):
     with pytest.raises(ConfigError, match=words) as info:

@@ -46,6 +46,21 @@ Goals
   outside them is refused: one warning in the log, the reason in ``last_rejection``; the
   current move goes on.
 
+Operator assist
+---------------
+``velocity_command`` (std_msgs/Float64, subscribed) asks for a cruise velocity [m/s],
+clamped to +-``max_velocity`` (the design's cruise velocity for the PIC and WIC); 0 is a
+stop. Each request is one velocity change of the configured method from the first
+instant the design modes are at rest (PIC/WIC: at once in a cruise, else at the end of
+the shaped segment in progress; the impulse shapers: at the end of their staircase, or
+of the rest-to-rest move in progress; Ruckig: at once), then a cruise; the latest
+request replaces any queued change. With ``position_limits`` the cruise ends where the
+method's stop must begin to come to rest exactly at the limit ahead, so the machine stops
+there by itself. A goal during the assist plans from the cruise (TORB-like methods stop
+first); a request during a goal move takes over. With no request for
+``velocity_timeout`` seconds (0: never) the assist gets a shaped stop (checked every
+:data:`VELOCITY_CHECK_PERIOD`). See :mod:`shaped_cmd_ros.planners.assist`.
+
 ROS parameters
 --------------
 Those of ``SHAPER_PARAMS`` in :mod:`shaped_cmd_ros.config` (``ros2 param describe``
@@ -98,6 +113,8 @@ NODE_NAME = 'shaper'
 SUMMARY = 'Turns goal positions into shaped setpoints, streamed at sample_rate.'
 TOPICS = (
     Topic('goal', 'std_msgs/msg/Float64', 'subscribed', 'absolute target position [m]'),
+    Topic('velocity_command', 'std_msgs/msg/Float64', 'subscribed',
+          'operator-assist velocity request [m/s]'),
     Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'published',
           'p [m], v [m/s], a [m/s^2], time_from_start, at sample_rate (at rest too)'),
     Topic('status', 'diagnostic_msgs/msg/DiagnosticStatus', 'published',
@@ -107,6 +124,8 @@ TOPICS = (
 SHUTDOWN_TIMEOUT = 30.0
 #: Period of the status published when nothing changes [s].
 STATUS_PERIOD = 1.0
+#: Period of the check of ``velocity_timeout`` [s]: the stop starts at most this late.
+VELOCITY_CHECK_PERIOD = 0.05
 def _duration(seconds: float) -> Duration:
     sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
     return Duration(sec=int(sec), nanosec=int(nanosec))
@@ -167,6 +186,7 @@ class ShaperNode(TableNode):
             DiagnosticStatus, 'status',
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_subscription(Float64, 'goal', self._on_goal, 10)
+        self.create_subscription(Float64, 'velocity_command', self._on_velocity, 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # The stream's timer lives on a hidden node of its own, spun by an executor on a
         # thread of its own (see main), so that a design in a parameter or goal callback
@@ -179,6 +199,7 @@ class ShaperNode(TableNode):
         self.stream_node.create_timer(period, self._on_tick, clock=steady)
         self.threaded_nodes = (self.stream_node,)
         self.create_timer(STATUS_PERIOD, self.publish_status, clock=steady)
+        self.create_timer(VELOCITY_CHECK_PERIOD, self._on_velocity_check, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.publish_status()
@@ -241,6 +262,35 @@ class ShaperNode(TableNode):
             f"{'retargeted' if was_moving else 'moving'} to {goal:g} m "
             f'(move time {move.duration:.4f} s from the start of the move)')
         self.publish_status()
+
+    # -- operator assist --------------------------------------------------------------
+
+    def _on_velocity(self, msg: Float64) -> None:
+        velocity = msg.data
+        if self._closing:
+            self._reject(f'velocity_command {velocity!r} m/s refused: shutting down')
+            return
+        if not math.isfinite(velocity):
+            self._reject(f'velocity_command {velocity} refused: not a finite velocity')
+            return
+        was_moving = self.stream.moving
+        try:
+            move = self.stream.velocity(velocity, self._planner, self._config.position_limits)
+        except (GoalRejected, DesignError) as exc:
+            self._reject(f'velocity_command {velocity!r} m/s refused: {exc}')
+            return
+        except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
+            self._reject(f'velocity_command {velocity!r} m/s refused: planning failed: {exc}')
+            return
+        if move is not None and not was_moving:  # requests come often: log only a start
+            self.get_logger().info(f'operator assist: {velocity:g} m/s')
+            self.publish_status()
+
+    def _on_velocity_check(self) -> None:
+        if self.stream.expire(self._config.velocity_timeout) is not None:
+            self.get_logger().info(f'no velocity_command for {self._config.velocity_timeout:g}'
+                                   ' s: stopping')
+            self.publish_status()
 
     # -- parameters -------------------------------------------------------------------
 

@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..move import Move
+from ..move import REST_VELOCITY, Move
 
 
 class Planner(Protocol):
@@ -51,13 +51,27 @@ class Planner(Protocol):
         """Return ``move`` brought to rest as early as the method allows from t [s] on.
 
         Equal to ``move`` up to its switch time; any goal queued after the motion in
-        progress is dropped.
+        progress is dropped. The velocity change to zero: ``change_velocity(move, t, 0)``.
         """
 
+    def change_velocity(self, move: Move, t: float, velocity: float,
+                        limits: tuple = ()) -> Move:
+        """Return ``move`` continued from its switch time by a change to ``velocity`` [m/s].
 
-#: Largest |velocity| [m/s] at a segment boundary that counts as rest: the closed-form
-#: sums of a move meet zero to rounding (Move.of accepts 1e-9 at a goal).
-REST_VELOCITY = 1e-9
+        The operator assist (:func:`.assist.change_velocity`): equal to ``move`` up to
+        :meth:`switch_time` of t, then one velocity change of the method, then a cruise
+        that never ends, or with ``limits`` one that ends where the stop at the limit
+        ahead must begin.
+        """
+
+    def switch_time(self, move: Move, t: float) -> float:
+        """Return the first time >= t [s] at which a velocity change may start."""
+
+    def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:
+        """Return the segments that take (velocity [m/s], acceleration) to ``target`` [m/s].
+
+        They end at zero acceleration with the design modes at rest, within the limits.
+        """
 
 
 def next_rest(move: Move, t: float) -> float:
@@ -76,20 +90,15 @@ def next_rest(move: Move, t: float) -> float:
     return float(move.starts[i + 1 + rests[0]]) if rests.size else move.duration
 
 
-def stop_at_rest(move: Move, t: float) -> Move:
-    """Return ``move`` up to its next rest (:func:`next_rest`), anything queued dropped."""
-    rest = next_rest(move, t)
-    return Move.of(move.position, move.velocity, move.until(rest))
-
-
 def retarget_at_rest(planner, move: Move, t: float, goal: float) -> Move:
-    """Return ``move`` up to its next rest, then the planner's move from there to ``goal``.
+    """Return ``planner.stop(move, t)``, then the planner's move from that rest to ``goal``.
 
     The policy of the rest-to-rest baselines (TORB and impulse-shaped TORB): a goal during
-    a move takes effect when the motion in progress has come to rest. A goal queued
-    earlier (the motion after that rest) is replaced, never appended to: at most one
-    goal waits, so a flood of goals builds no backlog.
+    a move takes effect when the motion in progress has come to rest (a cruise of the
+    operator assist is stopped first). A goal queued earlier (the motion after that
+    rest) is replaced, never appended to: at most one goal waits, so a flood of goals
+    builds no backlog.
     """
-    kept = stop_at_rest(move, t)
+    kept = planner.stop(move, t)
     tail = planner.plan(kept.end_position, goal)
     return Move.of(move.position, move.velocity, kept.segments + tail.segments, goal)

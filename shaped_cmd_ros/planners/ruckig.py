@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..move import Move, PolySegment
+from ..move import REST_VELOCITY, Move, PolySegment
+from . import assist
 
 
 class RuckigError(ValueError):
@@ -48,8 +49,13 @@ class RuckigPlanner:
         """Return the cruise velocity of moves long enough to reach it [m/s]."""
         return self.max_velocity
 
-    def _solve(self, position, velocity, acceleration, goal) -> list[PolySegment]:
-        """Return the phases to rest at ``goal``, or (``goal`` None) to rest anywhere."""
+    def _solve(self, position, velocity, acceleration, goal=None,
+               target_velocity=0.0) -> list[PolySegment]:
+        """Return the phases to rest at ``goal``, or (``goal`` None) to ``target_velocity``.
+
+        Without a goal, Ruckig's velocity interface: the time-optimal profile to the
+        target velocity at zero acceleration, position free.
+        """
         from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
         inp = InputParameter(1)
@@ -59,13 +65,14 @@ class RuckigPlanner:
             inp.control_interface = ControlInterface.Velocity
         else:
             inp.target_position = [goal]
-        inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+        inp.target_velocity, inp.target_acceleration = [target_velocity], [0.0]
         inp.max_velocity, inp.max_acceleration = [self.max_velocity], [self.max_acceleration]
         inp.max_jerk = [self.max_jerk if self.max_jerk > 0.0 else math.inf]
         trajectory = Trajectory(1)
         result = Ruckig(1).calculate(inp, trajectory)
         if result not in (Result.Working, Result.Finished):
-            raise RuckigError(f'ruckig: {result.name} for {position} -> {goal}')
+            raise RuckigError(f'ruckig: {result.name} for {position} -> {goal}, '
+                              f'{velocity} -> {target_velocity} m/s')
         profile = trajectory.profiles[0][0]
         phases = list(zip(profile.brake.t, profile.brake.a, profile.brake.j, strict=True))
         phases += list(zip(profile.t, profile.a, profile.j, strict=False))
@@ -81,7 +88,25 @@ class RuckigPlanner:
 
     def stop(self, move: Move, t: float) -> Move:
         """Brake to rest from the state at t as fast as the limits allow (anywhere)."""
-        return Move.of(move.position, move.velocity, self._from(move, t, None))
+        return self.change_velocity(move, t, 0.0)
+
+    def change_velocity(self, move: Move, t: float, velocity: float,
+                        limits: tuple = ()) -> Move:
+        """Return ``move`` changed to ``velocity`` [m/s] from t on: Ruckig replans at once.
+
+        See :func:`.assist.change_velocity`.
+        """
+        return assist.change_velocity(self, move, t, velocity, limits)
+
+    def switch_time(self, move: Move, t: float) -> float:
+        """Return t: Ruckig starts from any state, acceleration included."""
+        return max(t, 0.0)
+
+    def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:
+        """Return Ruckig's velocity-interface phases from (velocity, acceleration) to target."""
+        if abs(target - velocity) <= REST_VELOCITY and acceleration == 0.0:
+            return ()
+        return tuple(self._solve(0.0, velocity, acceleration, None, target))
 
     def _from(self, move: Move, t: float, goal) -> tuple:
         """Return the segments of ``move`` up to t, then Ruckig's from its state there."""

@@ -13,7 +13,8 @@ import numpy as np
 from ..commands.shape import Shape
 from ..design import DesignError, design_shaped
 from ..modes import Modes
-from ..move import Move, PolySegment, ShapedSegment
+from ..move import REST_VELOCITY, Move, PolySegment, ShapedSegment
+from . import assist
 
 
 @dataclass(frozen=True)
@@ -108,11 +109,39 @@ class ShapedPlanner:
         At most the segment in progress and one segment of tau later the machine is at
         rest, the modes too.
         """
-        switch = move.next_switch(t)
-        kept = move.until(switch)
-        v = move.state_at(switch)[1]
-        return Move.of(move.position, move.velocity,
-                       kept + ((self._segment(-v),) if v != 0.0 else ()))
+        return self.change_velocity(move, t, 0.0)
+
+    def change_velocity(self, move: Move, t: float, velocity: float,
+                        limits: tuple = ()) -> Move:
+        """Return ``move`` changed to ``velocity`` [m/s] once the modes rest after t [s].
+
+        See :func:`.assist.change_velocity`; a request during a shaped segment waits
+        for its end (a segment replaced mid-way would leave residual vibration).
+        """
+        return assist.change_velocity(self, move, t, velocity, limits)
+
+    def switch_time(self, move: Move, t: float) -> float:
+        """Return the first time >= t [s] at which the modes are at rest (next_switch)."""
+        return move.next_switch(t)
+
+    def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:
+        """Return the shaped segments from ``velocity`` to ``target`` [m/s] (at rest: a = 0).
+
+        One segment of dv = target - velocity when |dv| <= U (then |a| <= |dv| max|g| /
+        tau <= max_acceleration, the design's bound); a larger change can only be a
+        reversal (both ends within +-U), and goes through rest: a stop, then a start,
+        2 tau in all. Through rest rather than in two equal halves, so the motion in the
+        old direction is no longer than the stop's, which the limits already allowed.
+        ``acceleration`` is zero where the modes rest and is not used. A change within
+        :data:`~shaped_cmd_ros.move.REST_VELOCITY` is none (a stop's end is at rest to
+        rounding).
+        """
+        dv = target - velocity
+        if abs(dv) <= REST_VELOCITY:
+            return ()
+        if abs(dv) > self.velocity * (1.0 + 1e-12):
+            return self._segment(-velocity), self._segment(target)
+        return (self._segment(dv),)
 
 
 def virtual_modes(cfg) -> Modes | None:

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from ..commands import impulse
 from ..commands.impulse import Shaper
 from ..commands.torb import UNSHAPED, bang_coast_bang, staircase
-from ..move import Move
-from .base import retarget_at_rest, stop_at_rest
+from ..move import REST_VELOCITY, Cruise, Move
+from . import assist
+from .base import next_rest, retarget_at_rest
 
 
 @dataclass(frozen=True)
@@ -57,8 +61,57 @@ class TorbPlanner:
         return retarget_at_rest(self, move, t, goal)
 
     def stop(self, move: Move, t: float) -> Move:
-        """Let the rest-to-rest motion in progress end; drop a queued goal."""
-        return stop_at_rest(move, t)
+        """Let the rest-to-rest motion in progress end; drop a queued goal.
+
+        A cruise of the operator assist gets the shaped stop of :meth:`velocity_change`.
+        """
+        return self.change_velocity(move, t, 0.0)
+
+    def change_velocity(self, move: Move, t: float, velocity: float,
+                        limits: tuple = ()) -> Move:
+        """Return ``move`` changed to ``velocity`` [m/s] from :meth:`switch_time` of t on.
+
+        See :func:`.assist.change_velocity`.
+        """
+        return assist.change_velocity(self, move, t, velocity, limits)
+
+    def switch_time(self, move: Move, t: float) -> float:
+        """Return the first time >= t [s] at which the modes are at rest.
+
+        In a :class:`~shaped_cmd_ros.move.Cruise` or past the end (at rest, or in the
+        cruise that never ends) that is t; else the start of the next cruise or the next
+        rest (:func:`.base.next_rest`), whichever is first. Not the next zero
+        acceleration: a staircase pauses at zero while delayed copies of its ramps are
+        still to come, the modes not at rest.
+        """
+        i = move.segment_at(t)
+        segments = move.segments
+        if i >= len(segments) or isinstance(segments[i], Cruise):
+            return max(t, 0.0)
+        cruise = next((float(move.starts[k]) for k in range(i + 1, len(segments))
+                       if isinstance(segments[k], Cruise)), math.inf)
+        return min(next_rest(move, t), cruise)
+
+    def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:
+        """Return the staircase from ``velocity`` to ``target`` [m/s] (at rest: a = 0).
+
+        A ramp at max_acceleration of the velocity change, convolved with the shaper (as
+        TORB's ramps are): |a| <= max_acceleration for any change, and the modes at rest
+        at its end. A reversal goes through rest, a stop then a start, so that the
+        velocity is zero only where the modes rest (:meth:`switch_time` relies on it).
+        ``acceleration`` is not used: the modes rest, and the step in acceleration is the
+        method's. A change within :data:`~shaped_cmd_ros.move.REST_VELOCITY` is none (a
+        stop's end is at rest to rounding; its change would be a staircase of nothing).
+        """
+        if abs(target - velocity) <= REST_VELOCITY:
+            return ()
+        if velocity * target < 0.0:
+            return self.velocity_change(velocity, 0.0, 0.0) + self.velocity_change(0.0, 0.0,
+                                                                                  target)
+        dv = target - velocity
+        a = math.copysign(self.max_acceleration, dv)
+        return tuple(staircase(np.array([0.0, abs(dv) / self.max_acceleration]),
+                               np.array([a, -a]), self.shaper, self.max_acceleration))
 
 
 def build(cfg) -> TorbPlanner:
