@@ -37,7 +37,9 @@ ROUNDING = 1e-12
 
 
 def planner(method):
-    return _planners.setdefault(method, make_planner(CFG.for_method(method)))
+    if method not in _planners:
+        _planners[method] = make_planner(CFG.for_method(method))
+    return _planners[method]
 
 
 _planners = {}
@@ -174,12 +176,14 @@ def check_residual(method, move):
         assert np.max(move_residual(move, CFG.modes, CFG.max_velocity)) <= 1e-9
 
 
+#: Request values [m/s]: beyond the clamp, and tiny ones (below a method's slowest cruise).
+SPECIAL = [0.0, 0.3, -0.3, 0.5, -0.5, 1.2e-7, -3e-9]
 requests = st.lists(st.tuples(st.integers(0, 300),
-                              st.one_of(st.floats(-0.45, 0.45),
-                                        st.sampled_from([0.0, 0.3, -0.3, 0.5, -0.5]))),
+                              st.one_of(st.floats(-0.45, 0.45), st.sampled_from(SPECIAL))),
                     min_size=1, max_size=6)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(method=st.sampled_from(METHODS), sequence=requests,
        limits=st.sampled_from([(), LIMITS]), tail=st.integers(0, 2000))

@@ -25,7 +25,7 @@ import math
 
 from scipy.optimize import brentq
 
-from ..move import REST_VELOCITY, Cruise, Move
+from ..move import Cruise, Move
 
 #: Relative resolution of a speed lowered for a position limit; the end of the stop then
 #: meets the limit to about this times tau times the speed [m] (far below 1e-9 m).
@@ -38,15 +38,15 @@ def change_velocity(planner, move: Move, t: float, velocity: float, limits: tupl
     Parameters
     ----------
     planner
-        Offers ``cruise_velocity``, ``switch_time(move, t)`` and
+        Offers ``cruise_velocity``, ``min_speed``, ``switch_time(move, t)`` and
         ``velocity_change(velocity, acceleration, target)`` (the segments of one change).
     move : Move
         The move in progress (``Move.rest`` when idle, with t = 0).
     t : float
         Earliest time of the change on the move's time [s].
     velocity : float
-        Requested velocity [m/s], clamped to +-``planner.cruise_velocity``; within
-        :data:`~shaped_cmd_ros.move.REST_VELOCITY` of zero it is a stop.
+        Requested velocity [m/s], clamped to +-``planner.cruise_velocity``; below
+        ``planner.min_speed`` it is a stop.
     limits : tuple
         ``(min, max)`` [m] or empty; with limits the result ends at rest at most at the
         limit ahead (exactly at it, unless v is zero).
@@ -64,8 +64,9 @@ def change_velocity(planner, move: Move, t: float, velocity: float, limits: tupl
     position, v0, a0 = move.at(switch)
     top = planner.cruise_velocity
     v = min(max(velocity, -top), top)
-    if abs(v) <= REST_VELOCITY or not limits:
-        change = planner.velocity_change(v0, a0, 0.0 if abs(v) <= REST_VELOCITY else v)
+    slowest = planner.min_speed
+    if abs(v) < slowest or not limits:
+        change = planner.velocity_change(v0, a0, 0.0 if abs(v) < slowest else v)
         return Move.of(move.position, move.velocity, kept + change)
     direction = 1.0 if v > 0.0 else -1.0
     bound = limits[1] if v > 0.0 else limits[0]
@@ -83,7 +84,7 @@ def change_velocity(planner, move: Move, t: float, velocity: float, limits: tupl
     if overrun(speed) > 0.0:
         speed = (brentq(overrun, 0.0, speed, xtol=SPEED_RTOL * speed, rtol=1e-15)
                  if overrun(0.0) < 0.0 else 0.0)
-    if speed <= REST_VELOCITY:
+    if speed < slowest:  # a creep to the limit: stop short of it instead (by < 1e-4 m)
         return Move.of(move.position, move.velocity, kept + planner.velocity_change(v0, a0, 0.0))
     change, stop = change_and_stop(speed)
     # The stop covers the same distance wherever it starts: cruise up to where it must.

@@ -64,6 +64,10 @@ class Planner(Protocol):
         ahead must begin.
         """
 
+    @property
+    def min_speed(self) -> float:
+        """Return the slowest cruise of the assist [m/s]: a slower request is a stop."""
+
     def switch_time(self, move: Move, t: float) -> float:
         """Return the first time >= t [s] at which a velocity change may start."""
 

@@ -37,6 +37,8 @@ class RuckigPlanner:
     max_acceleration: float
     max_jerk: float = 0.0
     method: str = 'ruckig'
+    #: Any speed beyond rounding: the assist's slowest cruise [m/s].
+    min_speed = REST_VELOCITY
 
     @property
     def command_length(self) -> float:

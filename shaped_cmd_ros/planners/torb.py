@@ -45,6 +45,16 @@ class TorbPlanner:
         """Return the cruise velocity of moves long enough to reach it [m/s]."""
         return self.max_velocity
 
+    @property
+    def min_speed(self) -> float:
+        """Return the assist's slowest cruise [m/s]: 10 REST_VELOCITY over min A_i.
+
+        A rest is told by a velocity within REST_VELOCITY at a staircase step; a change
+        from rest to v passes steps at A_i v and more (A_i the shaper's amplitudes), so
+        a slower v could pass for a rest mid-way. 1e-5 m/s for the rig's ZVD.
+        """
+        return 10.0 * REST_VELOCITY / float(np.min(self.shaper.amplitudes))
+
     def plan(self, position: float, goal: float, velocity: float = 0.0) -> Move:
         """Return the move from rest at ``position`` to rest at ``goal``."""
         if velocity != 0.0:
@@ -79,10 +89,12 @@ class TorbPlanner:
         """Return the first time >= t [s] at which the modes are at rest.
 
         In a :class:`~shaped_cmd_ros.move.Cruise` or past the end (at rest, or in the
-        cruise that never ends) that is t; else the start of the next cruise or the next
-        rest (:func:`.base.next_rest`), whichever is first. Not the next zero
-        acceleration: a staircase pauses at zero while delayed copies of its ramps are
-        still to come, the modes not at rest.
+        cruise that never ends) that is t. Before a velocity change of the assist has
+        ended, its end: the start of the next cruise, or the end of a move that cruises
+        on. Else, in a rest-to-rest motion, its next rest (:func:`.base.next_rest`). Not
+        the next zero acceleration: a staircase pauses at zero while delayed copies of
+        its ramps are still to come, the modes not at rest. Nor a rest within a change:
+        from rest its first steps are slow enough to pass for one with a small request.
         """
         i = move.segment_at(t)
         segments = move.segments
@@ -90,7 +102,9 @@ class TorbPlanner:
             return max(t, 0.0)
         cruise = next((float(move.starts[k]) for k in range(i + 1, len(segments))
                        if isinstance(segments[k], Cruise)), math.inf)
-        return min(next_rest(move, t), cruise)
+        if cruise < math.inf or move.cruising:
+            return min(cruise, move.duration)
+        return next_rest(move, t)
 
     def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:
         """Return the staircase from ``velocity`` to ``target`` [m/s] (at rest: a = 0).
