@@ -2,7 +2,8 @@
 
 ``base`` holds the :class:`~.base.Planner` protocol, ``registry`` the table of methods;
 ``shaped`` (PIC, WIC), ``torb`` (TORB and the impulse-shaped TORB) and ``ruckig`` the
-planners themselves.
+planners themselves; ``assist`` the velocity requests of the operator assist that they
+share, ``xy`` two-axis PIC/WIC moves.
 """
 
 from .base import Planner
