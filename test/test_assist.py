@@ -83,6 +83,7 @@ class Recorder:
         self.stream, self.clock, self.planner, self.limits = stream, clock, planner, limits
         self.samples = []  # (time_from_start, p, v, a)
         self.motions = []  # final move of each motion, in order
+        self.motion_of = []  # index in motions of each moving sample, else None
 
     def tick(self, count=1):
         """Advance the clock by TICK periods and sample, ``count`` times."""
@@ -91,6 +92,7 @@ class Recorder:
             sp, _ = self.stream.sample()
             self.samples.append((sp.time_from_start, sp.position, sp.velocity,
                                  sp.acceleration))
+            self.motion_of.append(len(self.motions) - 1 if sp.time_from_start > 0.0 else None)
 
     def _after(self, was_moving, before):
         move = self.stream.last_move
@@ -125,15 +127,9 @@ class Recorder:
         raise AssertionError('the stop never ended')
 
     def runs(self):
-        """Return the samples of each motion: the runs with time_from_start > 0."""
-        runs, current = [], []
-        for s in self.samples:
-            if s[0] > 0.0:
-                current.append(s)
-            elif current:
-                runs.append(current)
-                current = []
-        return runs + ([current] if current else [])
+        """Return the samples of each motion (none for one shorter than a tick)."""
+        return [[s for s, k in zip(self.samples, self.motion_of, strict=True) if k == i]
+                for i in range(len(self.motions))]
 
 
 def check_samples_are_the_move(samples, move):
@@ -177,7 +173,7 @@ def check_residual(method, move):
 
 
 #: Request values [m/s]: beyond the clamp, and tiny ones (below a method's slowest cruise).
-SPECIAL = [0.0, 0.3, -0.3, 0.5, -0.5, 1.2e-7, -3e-9]
+SPECIAL = [0.0, 0.3, -0.3, 0.5, -0.5, 1.2e-7, -3e-9, 2e-8, -1.5e-5]
 requests = st.lists(st.tuples(st.integers(0, 300),
                               st.one_of(st.floats(-0.45, 0.45), st.sampled_from(SPECIAL))),
                     min_size=1, max_size=6)
@@ -199,7 +195,7 @@ def test_random_requests_stay_within_the_limits_and_stop_without_residual(
     runs = rec.runs()
     # The stream is one move per motion, sample for sample: every switch kept what had
     # gone out, and each motion ended at rest.
-    assert len(runs) == len(rec.motions)
+    assert -1 not in rec.motion_of  # no motion without a move
     assert not rec.samples or (rec.samples[-1][0] == 0.0 and rec.samples[-1][2:] == (0.0, 0.0))
     for samples, move in zip(runs, rec.motions, strict=True):
         assert not move.cruising
@@ -262,19 +258,27 @@ def test_a_request_toward_a_limit_stops_exactly_there_at_the_latest_start(method
     assert not move.cruising and move.end_position == LIMITS[1]
     assert move.extent() == pytest.approx((0.0, LIMITS[1]), abs=ROUNDING)
     cruise = [i for i, s in enumerate(move.segments) if isinstance(s, Cruise)]
-    assert len(cruise) == 1
-    # The stop that follows the cruise is the method's own stop from the cruise speed
-    # (0.25 m/s unless 0.6 m is too short for it: the impulse shapers' long changes), so
-    # the cruise ends exactly where that stop must begin.
-    speed = move.state[cruise[0], 1]
-    assert speed == pytest.approx(0.25, abs=1e-15) or (
-        method in IMPULSE + ('ei',) and 0.0 < speed < 0.25)
-    stop = Move.of(0.0, speed, pl.velocity_change(speed, 0.0, 0.0))
-    begin = move.state[cruise[0] + 1, 0]
-    assert begin == pytest.approx(LIMITS[1] - stop.end_position, abs=1e-12)
-    if method in SHAPED:  # closed form: v tau (1 - c)
-        c = float(pl.shape(np.array([1.0]), -2)[0])
-        assert stop.end_position == pytest.approx(speed * pl.tau * (1 - c), rel=1e-12)
+    if cruise:
+        # The stop that follows the cruise is the method's own stop from the cruise
+        # speed, so the cruise ends exactly where that stop must begin.
+        (k,) = cruise
+        speed, begin = move.state[k, 1], move.state[k + 1, 0]
+        assert speed == pytest.approx(0.25, abs=1e-15) or (
+            method in IMPULSE + ('ei',) and 0.0 < speed < 0.25)
+        stop = Move.of(0.0, speed, pl.velocity_change(speed, 0.0, 0.0))
+        assert begin == pytest.approx(LIMITS[1] - stop.end_position, abs=1e-12)
+        if method in SHAPED:  # closed form: v tau (1 - c)
+            c = float(pl.shape(np.array([1.0]), -2)[0])
+            assert stop.end_position == pytest.approx(speed * pl.tau * (1 - c), rel=1e-12)
+    else:
+        # 0.6 m too short for the impulse shapers' long change and stop at 0.25 m/s: the
+        # speed is lowered until the change and the stop alone end at the limit.
+        assert method in IMPULSE + ('ei',)
+        speed = np.max(move.state[:, 1])
+        assert 0.0 < speed < 0.25
+        change = pl.velocity_change(0.0, 0.0, speed)
+        both = Move.of(0.0, 0.0, change + pl.velocity_change(speed, 0.0, 0.0))
+        assert both.end_position == pytest.approx(LIMITS[1], abs=1e-12)
     # Streamed to the end without another request: at rest at the limit, never past it.
     rec = Recorder(stream, manual_clock, pl)
     rec.tick(int(move.duration * RATE / TICK) + 2)

@@ -71,14 +71,13 @@ def change_velocity(planner, move: Move, t: float, velocity: float, limits: tupl
     direction = 1.0 if v > 0.0 else -1.0
     bound = limits[1] if v > 0.0 else limits[0]
 
-    def change_and_stop(speed):
-        change = planner.velocity_change(v0, a0, direction * speed)
-        return change, planner.velocity_change(direction * speed, 0.0, 0.0)
-
     def overrun(speed):
         """Return how far past the bound [m] a stop right after the change ends."""
-        change, stop = change_and_stop(speed)
-        return direction * (Move.of(position, v0, change + stop).end_position - bound)
+        change = planner.velocity_change(v0, a0, direction * speed)
+        reached = Move.of(position, v0, change)
+        stop = planner.velocity_change(reached.end_velocity, 0.0, 0.0)
+        return direction * (Move.of(reached.end_position, reached.end_velocity,
+                                    stop).end_position - bound)
 
     speed = abs(v)
     if overrun(speed) > 0.0:
@@ -86,9 +85,14 @@ def change_velocity(planner, move: Move, t: float, velocity: float, limits: tupl
                  if overrun(0.0) < 0.0 else 0.0)
     if speed < slowest:  # a creep to the limit: stop short of it instead (by < 1e-4 m)
         return Move.of(move.position, move.velocity, kept + planner.velocity_change(v0, a0, 0.0))
-    change, stop = change_and_stop(speed)
+    # The cruise from the state where this move's own sums end the change: a slow cruise
+    # of a long way multiplies any rounding of its velocity by its length.
+    changed = kept + planner.velocity_change(v0, a0, direction * speed)
+    reached = Move.of(move.position, move.velocity, changed)
+    stop = planner.velocity_change(reached.end_velocity, 0.0, 0.0)
+    distance = Move.of(0.0, reached.end_velocity, stop).end_position
     # The stop covers the same distance wherever it starts: cruise up to where it must.
-    cruise = max(-overrun(speed), 0.0) / speed
-    return Move.of(move.position, move.velocity, kept + change + (Cruise(cruise),) + stop,
+    cruise = (max(direction * (bound - distance - reached.end_position), 0.0)
+              / abs(reached.end_velocity))
+    return Move.of(move.position, move.velocity, changed + (Cruise(cruise),) + stop,
                    goal=bound)
-

@@ -37,8 +37,9 @@ class RuckigPlanner:
     max_acceleration: float
     max_jerk: float = 0.0
     method: str = 'ruckig'
-    #: Any speed beyond rounding: the assist's slowest cruise [m/s].
-    min_speed = REST_VELOCITY
+    #: The assist's slowest cruise [m/s]: ten times rounding, beyond the dead band of a
+    #: change (:data:`~shaped_cmd_ros.move.REST_VELOCITY`).
+    min_speed = 10.0 * REST_VELOCITY
 
     @property
     def command_length(self) -> float:

@@ -54,8 +54,9 @@ class ShapedPlanner:
         """Return the cruise velocity of moves long enough to reach it [m/s]."""
         return self.velocity
 
-    #: Any speed beyond rounding: the assist's slowest cruise [m/s].
-    min_speed = REST_VELOCITY
+    #: The assist's slowest cruise [m/s]: ten times rounding, beyond the dead band of a
+    #: change (:data:`~shaped_cmd_ros.move.REST_VELOCITY`).
+    min_speed = 10.0 * REST_VELOCITY
 
     def _segment(self, dv: float) -> ShapedSegment:
         return ShapedSegment(self.shape, self.tau, dv)
