@@ -14,6 +14,7 @@ from shaped_cmd_ros.config import (
     parse_ros_args,
     ros_args_without_parameters,
 )
+from shaped_cmd_ros.planners import METHODS
 
 BASE = {'natural_frequencies': [4.71, 10.3], 'max_acceleration': 0.9, 'max_velocity': 0.3}
 
@@ -27,6 +28,10 @@ def test_defaults_follow_the_interface():
     assert cfg.max_command_length == 60.0 and cfg.damping_tolerance == 0.0
     assert (cfg.initial_position, cfg.position_limits) == (0.0, ())
     assert (cfg.joint_name, cfg.trajectory_rate, cfg.points_rate) == ('trolley', 0.0, 500.0)
+    assert cfg.velocity_timeout == 0.5  # every method takes it
+    assert all(ShaperConfig.from_values(
+        {**BASE, 'method': m, 'velocity_timeout': 0.0}).velocity_timeout == 0.0
+        for m in METHODS)
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
     assert {p.name for p in PLANT_PARAMS} == {
         'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'initial_position', 'drive',
@@ -90,6 +95,7 @@ def test_integers_are_accepted_for_doubles():
     ({'joint_name': ''}, 'joint_name', 'must not be empty'),
     ({'trajectory_rate': -1.0}, 'trajectory_rate', r'must be in \[0, 100000\]'),
     ({'joint_name': 3}, 'joint_name', 'expected a string'),
+    ({'velocity_timeout': -0.1}, 'velocity_timeout', r'must be in \[0, inf\]'),
 ])
 def test_bad_shaper_values_name_the_parameter(change, name, words):
     with pytest.raises(ConfigError, match=words) as info:

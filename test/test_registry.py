@@ -45,7 +45,8 @@ def test_a_planned_move_is_rest_to_rest_within_the_limits(planner):
     assert (p[0], v[0]) == (0.0, 0.0) and (p[-1], v[-1], a[-1]) == (0.55, 0.0, 0.0)
     assert np.max(np.abs(v)) <= CFG.max_velocity * LIMIT
     assert np.max(np.abs(a)) <= CFG.max_acceleration * LIMIT
-    assert move.extent() == (0.0, 0.55)
+    # The closed-form sums meet the goal to rounding inside a staircase, exactly at the end.
+    assert move.extent() == pytest.approx((0.0, 0.55), abs=1e-12)
 
 
 @pytest.mark.parametrize('when', [0.2, 0.5, 0.8])

@@ -102,6 +102,21 @@ end) or the retarget (the time it switches from the move in progress), each stop
 accepted parameter change with its values, and each time the moves are re-sent after a
 stall. The per-sample timer never logs.
 
+Operator assist
+---------------
+``velocity_command`` (std_msgs/Float64, subscribed) asks for a cruise velocity [m/s],
+clamped to +-``max_velocity`` (the design's cruise velocity for the PIC and WIC); 0 is a
+stop. Each request is one velocity change of the configured method from the first
+instant the design modes are at rest (PIC/WIC: at once in a cruise, else at the end of
+the shaped segment in progress; the impulse shapers: at the end of their staircase, or
+of the rest-to-rest move in progress; Ruckig: at once), then a cruise; the latest
+request replaces any queued change. With ``position_limits`` the cruise ends where the
+method's stop must begin to come to rest exactly at the limit ahead, so the machine stops
+there by itself. A goal during the assist plans from the cruise (TORB-like methods stop
+first); a request during a goal move takes over. With no request for
+``velocity_timeout`` seconds (0: never) the assist gets a shaped stop (checked every
+:data:`VELOCITY_CHECK_PERIOD`). See :mod:`shaped_cmd_ros.planners.assist`.
+
 ROS parameters
 --------------
 Those of ``SHAPER_PARAMS`` in :mod:`shaped_cmd_ros.config` (``ros2 param describe``
@@ -156,6 +171,8 @@ NODE_NAME = 'shaper'
 SUMMARY = 'Turns goal positions into shaped setpoints, streamed at sample_rate.'
 TOPICS = (
     Topic('goal', 'std_msgs/msg/Float64', 'subscribed', 'absolute target position [m]'),
+    Topic('velocity_command', 'std_msgs/msg/Float64', 'subscribed',
+          'operator-assist velocity request [m/s]'),
     Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'published',
           'p [m], v [m/s], a [m/s^2], time_from_start, at sample_rate (at rest too)'),
     Topic('joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', 'published',
@@ -179,6 +196,8 @@ STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Period of the check of ``velocity_timeout`` [s]: the stop starts at most this late.
+VELOCITY_CHECK_PERIOD = 0.05
 
 
 def _duration(seconds: float) -> Duration:
@@ -274,6 +293,7 @@ class ShaperNode(TableNode):
         self._diagnostics_pub = self.publisher(DiagnosticArray, '/diagnostics',
                                                DIAGNOSTICS_QOS)
         self.subscription(Float64, 'goal', self._on_goal, GOAL_QOS)
+        self.subscription(Float64, 'velocity_command', self._on_velocity, GOAL_QOS)
         # A stall of the stream (Stream.stalls grew) shifts the move's start: the move is
         # sent again from the main thread, which looks for one every STALL_POLL (a guard
         # condition would be immediate, but the events executor takes none).
@@ -291,6 +311,7 @@ class ShaperNode(TableNode):
         self.threaded_nodes = (self.stream_node,)
         self.create_timer(STATUS_PERIOD, self._on_status_timer, clock=steady)
         self.create_timer(STALL_POLL, self._on_stall, clock=steady)
+        self.create_timer(VELOCITY_CHECK_PERIOD, self._on_velocity_check, clock=steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.publish_status()
@@ -407,6 +428,47 @@ class ShaperNode(TableNode):
             f'(move time {move.duration:.4f} s from the start of the move)')
         self.publish_trajectory()
         self.publish_status()
+
+    # -- operator assist --------------------------------------------------------------
+
+    def _on_velocity(self, msg: Float64) -> None:
+        velocity = msg.data
+        if self._closing:
+            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: shutting down')
+            return
+        if not math.isfinite(velocity):
+            self._refuse_goal(f'velocity_command {velocity} refused: not a finite velocity')
+            return
+        was_moving = self.stream.moving
+        try:
+            move = self.stream.velocity(velocity, self._planner, self._config.position_limits)
+            if not was_moving and move is not None:
+                self._read_offset()  # at the move's start, as for a goal
+        except DesignError as exc:
+            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: {exc}', design=True)
+            return
+        except GoalRejected as exc:
+            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: {exc}')
+            return
+        except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
+            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: planning failed: '
+                              f'{exc}', design=True)
+            return
+        if move is None:
+            return
+        self.debug('velocity_command %r m/s taken: the move now ends at %r m, %r m/s, '
+                   't = %.6f s', velocity, move.end_position, move.end_velocity, move.duration)
+        self.publish_trajectory()
+        if not was_moving:  # requests come often: log only a start
+            self.get_logger().info(f'operator assist: {velocity:g} m/s')
+            self.publish_status()
+
+    def _on_velocity_check(self) -> None:
+        if self.stream.expire(self._config.velocity_timeout) is not None:
+            self.get_logger().info(f'no velocity_command for {self._config.velocity_timeout:g}'
+                                   ' s: stopping')
+            self.publish_trajectory()
+            self.publish_status()
 
     # -- parameters -------------------------------------------------------------------
 

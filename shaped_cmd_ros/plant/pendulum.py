@@ -101,6 +101,8 @@ class Pendulum:
     joint_damping: tuple[float, ...] = (0.0,)
 
     def __post_init__(self):
+        if np.size(self.masses) == 0:
+            raise ValueError('masses: at least one mass is required')
         masses = _vector(self.masses, 'masses')
         lengths = _vector(self.lengths, 'lengths')
         damping = _vector(self.joint_damping, 'joint_damping')
