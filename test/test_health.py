@@ -75,7 +75,8 @@ def test_throttle_loses_no_event_and_keeps_its_period(gaps):
         if out:
             reported += out[0]
             times.append(now)
-    out = throttle.flush(now + 10.0)
+    # A period after the last event (and a hair: now + 10.0 - now can round below 10.0).
+    out = throttle.flush(now + 10.0 + 1e-9)
     reported += out[0] if out else 0
     assert reported == len(gaps)
     assert all(b - a >= 10.0 for a, b in zip(times, times[1:], strict=False))
