@@ -1,6 +1,6 @@
 """Euler-Lagrange residuals of the trolley pendulum from the mass positions alone.
 
-Independent of the model code: the Lagrangian is written from the positions of the point
+Independent of the model's equations: the Lagrangian is written from the positions of the point
 masses, and its derivatives are taken numerically (complex step in the coordinates, a
 4th-order central difference in time). Used by test_pendulum.py (trolley acceleration
 prescribed) and test_drive.py (trolley a coordinate pushed by a force).
@@ -9,6 +9,27 @@ Coordinates q = [x, theta_1..theta_N]: the trolley position [m] and the cable an
 """
 
 import numpy as np
+from hypothesis import strategies as st
+
+from shaped_cmd_ros.plant.pendulum import Pendulum
+
+
+@st.composite
+def pendulum_configurations(draw):
+    """Draw (Pendulum, theta, omega) for the Euler-Lagrange tests.
+
+    One to five links: random masses, lengths, gravity, joint damping, large angles and
+    rates.
+    """
+    n = draw(st.integers(1, 5))
+    floats = st.floats
+    p = Pendulum(tuple(draw(st.lists(floats(0.05, 2.0), min_size=n, max_size=n))),
+                 tuple(draw(st.lists(floats(0.05, 1.5), min_size=n, max_size=n))),
+                 draw(floats(1.0, 20.0)),
+                 tuple(draw(st.lists(floats(0.0, 0.5), min_size=n, max_size=n))))
+    theta = np.array(draw(st.lists(floats(-np.pi, np.pi), min_size=n, max_size=n)))
+    omega = np.array(draw(st.lists(floats(-5.0, 5.0), min_size=n, max_size=n)))
+    return p, theta, omega
 
 
 def lagrangian(p, trolley_mass, qdot, theta):

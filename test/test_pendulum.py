@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from lagrange import residual
+from lagrange import pendulum_configurations, residual
 from scipy.integrate import solve_ivp
 
 from shaped_cmd_ros.modes import Modes
@@ -162,15 +162,8 @@ def test_linearize_is_the_jacobian_of_the_nonlinear_model():
 
 @st.composite
 def pendulum_states(draw):
-    n = draw(st.integers(1, 5))
-    floats = st.floats
-    p = Pendulum(tuple(draw(st.lists(floats(0.05, 2.0), min_size=n, max_size=n))),
-                 tuple(draw(st.lists(floats(0.05, 1.5), min_size=n, max_size=n))),
-                 draw(floats(1.0, 20.0)),
-                 tuple(draw(st.lists(floats(0.0, 0.5), min_size=n, max_size=n))))
-    theta = np.array(draw(st.lists(floats(-np.pi, np.pi), min_size=n, max_size=n)))
-    omega = np.array(draw(st.lists(floats(-5.0, 5.0), min_size=n, max_size=n)))
-    return p, theta, omega, draw(floats(-2.0, 2.0)), draw(floats(-5.0, 5.0))
+    p, theta, omega = draw(pendulum_configurations())
+    return p, theta, omega, draw(st.floats(-2.0, 2.0)), draw(st.floats(-5.0, 5.0))
 
 
 @settings(max_examples=100, deadline=None)
