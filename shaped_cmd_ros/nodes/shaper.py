@@ -387,11 +387,7 @@ class ShaperNode(TableNode):
 
     def _on_goal(self, msg: Float64) -> None:
         goal, cfg = msg.data, self._config
-        if self._closing:
-            self._refuse_goal(f'goal {goal!r} m refused: shutting down')
-            return
-        if not math.isfinite(goal):
-            self._refuse_goal(f'goal {goal} refused: not a finite position')
+        if self._refused_outright('goal', goal, 'm', 'position'):
             return
         if not cfg.within_limits(goal):
             self._refuse_goal(f'goal {goal!r} m refused: outside position_limits '
@@ -433,11 +429,7 @@ class ShaperNode(TableNode):
 
     def _on_velocity(self, msg: Float64) -> None:
         velocity = msg.data
-        if self._closing:
-            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: shutting down')
-            return
-        if not math.isfinite(velocity):
-            self._refuse_goal(f'velocity_command {velocity} refused: not a finite velocity')
+        if self._refused_outright('velocity_command', velocity, 'm/s', 'velocity'):
             return
         was_moving = self.stream.moving
         try:
@@ -548,6 +540,16 @@ class ShaperNode(TableNode):
         self.get_logger().warn(reason)
         self._last_rejection = reason
         self.publish_status(DiagnosticStatus.WARN, reason)
+
+    def _refused_outright(self, what: str, value: float, unit: str, quantity: str) -> bool:
+        """Refuse a goal or velocity request while closing, or not finite; True if so."""
+        if self._closing:
+            self._refuse_goal(f'{what} {value!r} {unit} refused: shutting down')
+        elif not math.isfinite(value):
+            self._refuse_goal(f'{what} {value} refused: not a finite {quantity}')
+        else:
+            return False
+        return True
 
     def _refuse_goal(self, reason: str, design: bool = False) -> None:
         self._refused_goals += 1
