@@ -70,9 +70,13 @@ def test_requests_cruise_and_the_timeout_stops_with_the_stream_the_move(assisted
     mark = len(probe.setpoints)
     # The operator holds 0.1 m/s, repeating it every 0.1 s, for about 1.5 s.
     for _ in range(15):
+        sent = time.monotonic()  # the stream's clock too
         probe.pub.publish(Float64(data=0.1))
-        last_request = time.monotonic()  # the stream's clock; it arrives a little later
         time.sleep(0.1)
+    # The last request as the stream took it, on its own clock (not as it was sent: the
+    # delivery in between is the middleware's, and a busy machine stretches it).
+    wait_until(lambda: node.stream._request_time >= sent, 0.25, 'the last request')
+    last_request = node.stream._request_time
     wait_until(lambda: not node.stream.moving, 10.0, 'the timeout never stopped the assist')
     wait_until(lambda: probe.setpoints[-1][0] == 0.0, 5.0, 'no rest setpoint')
     move = node.stream.last_move
@@ -83,7 +87,7 @@ def test_requests_cruise_and_the_timeout_stops_with_the_stream_the_move(assisted
         assert np.max(np.abs(column - expected)) <= EXACT
     assert np.max(rows[:, 2]) == pytest.approx(0.1, abs=1e-12)  # the cruise was reached
     # The stop: the last shaped segment, begun no sooner than the timeout after the last
-    # request and at most the check period, the stream's lead and delivery later.
+    # request and at most the check period, the stream's lead and a margin later.
     stop_start = move.starts[-2] + node.stream._start
     assert 0.3 <= stop_start - last_request <= 0.3 + VELOCITY_CHECK_PERIOD + 0.2
     assert move.end_velocity == pytest.approx(0.0, abs=1e-9)
