@@ -300,12 +300,18 @@ def ei(omega: float, zeta: float, vtol: float = 0.05) -> Shaper:
 
 
 def _merge(amplitudes, times):
-    """Sort impulses and sum those closer than 1e-12 of the span, keeping the earliest time."""
+    """Sort impulses and sum those closer than 1e-12 of the span, at their mean time.
+
+    The amplitude-weighted mean time keeps the group's first moment, so the merge changes
+    a mode's residual only at second order in the time shift (keeping the earliest time
+    shifted it at first order: 2e-11 for two modes 1e-5 apart in damping).
+    """
     order = np.argsort(times, kind="stable")
     amplitudes, times = amplitudes[order], times[order]
     tol = 1e-12 * times[-1]
-    starts = np.concatenate(([True], np.diff(times) > tol))
-    return np.add.reduceat(amplitudes, np.flatnonzero(starts)), times[starts]
+    starts = np.flatnonzero(np.concatenate(([True], np.diff(times) > tol)))
+    merged = np.add.reduceat(amplitudes, starts)
+    return merged, np.add.reduceat(amplitudes * times, starts) / merged
 
 
 def convolve(*shapers: Shaper) -> Shaper:
