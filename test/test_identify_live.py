@@ -7,6 +7,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from shaped_cmd_ros.cli import identify as cli
+from shaped_cmd_ros.harness import StallFreeClock
 from shaped_cmd_ros.nodes.plant import PlantNode
 from shaped_cmd_ros.nodes.shaper import ShaperNode
 from shaped_cmd_ros.plant.pendulum import Pendulum, linear_modes
@@ -20,17 +21,19 @@ DAMPING = [1e-4]
 def test_live_test_move_identifies_the_quintuple_rig(capfd, ros_context, spin_in_background):
     # capfd, not capsys: rclpy's events executor enables faulthandler on the real stderr.
     namespace = '/identify_live'
-    shaper = ShaperNode(context=ros_context, namespace=namespace, parameter_overrides=[
+    # One clock for both nodes that leaves out the stalls of a busy process, as the
+    # closed-loop harness does: a stall pauses the test move and the record together
+    # instead of corrupting the record with the stall.
+    clock = StallFreeClock(1.0 / 500.0)
+    shaper = ShaperNode(clock=clock, context=ros_context, namespace=namespace,
+                        parameter_overrides=[
         Parameter('method', value='torb'), Parameter('natural_frequencies', value=[4.713]),
         Parameter('max_acceleration', value=0.5), Parameter('max_velocity', value=0.03)])
-    plant = PlantNode(context=ros_context, namespace=namespace, parameter_overrides=[
+    plant = PlantNode(clock=clock, context=ros_context, namespace=namespace, parameter_overrides=[
         Parameter('masses', value=MASSES), Parameter('lengths', value=LENGTHS),
-        Parameter('joint_damping', value=DAMPING),
-        # The trajectory sampled on the plant's clock: the stream's jitter on a busy
-        # machine would otherwise excite the record with spurious content.
-        Parameter('input', value='trajectory')])
-    spin_in_background(shaper, plant)
-    spin_in_background(shaper.stream_node)
+        Parameter('joint_damping', value=DAMPING)])
+    # One thread for the shared clock (it is read by one thread only).
+    spin_in_background(shaper, plant, shaper.stream_node)
     code = cli.main(['--move', '0.05', '--duration', '6', '--json',
                      '--ros-args', '-r', f'__ns:={namespace}'])
     out, err = capfd.readouterr()
