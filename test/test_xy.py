@@ -60,7 +60,10 @@ def check_axis(pl, move, limits, modes, start, goal):
     return v_peak / limits.max_velocity, a_peak / limits.max_acceleration
 
 
-points = st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0))
+# Coordinates of a metre or so, or exactly 0: a subnormal distance (5e-324 m, which
+# hypothesis found) has no velocity to normalise a residual by.
+coordinate = st.floats(-2.0, 2.0).filter(lambda x: x == 0.0 or abs(x) > 1e-9)
+points = st.tuples(coordinate, coordinate)
 limits = st.builds(AxisLimits, st.floats(0.05, 0.6), st.floats(0.2, 2.0))
 
 
