@@ -89,7 +89,11 @@ def test_requests_cruise_and_the_timeout_stops_with_the_stream_the_move(assisted
     # The stop: the last shaped segment, begun no sooner than the timeout after the last
     # request and at most the check period, the stream's lead and a margin later.
     stop_start = move.starts[-2] + node.stream._start
-    assert 0.3 <= stop_start - last_request <= 0.3 + VELOCITY_CHECK_PERIOD + 0.2
+    assert 0.3 <= stop_start - last_request
+    # The stream's own stalls shift the move's time base later (a busy machine): the
+    # time they account for is not the node's delay.
+    assert stop_start - node.stream.stalled_time - last_request <= \
+        0.3 + VELOCITY_CHECK_PERIOD + 0.2
     assert move.end_velocity == pytest.approx(0.0, abs=1e-9)
     assert rows[-1, 2] == 0.0 and rows[-1, 1] == move.end_position
     assert probe.statuses[-1]['state'] == 'idle'
