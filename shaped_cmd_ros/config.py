@@ -33,15 +33,18 @@ class ConfigError(ValueError):
     def __init__(self, name: str, reason: str):
         super().__init__(f"parameter '{name}': {reason}")
         self.name = name
+        self.reason = reason
 
 
 @dataclass(frozen=True)
 class Param:
     """One declared parameter.
 
-    ``kind`` is one of ``double``, ``double[]``, ``int[]``, ``string``, ``bool``; ``low``
-    and ``high`` bound a double (inclusive), ``above`` from below (exclusive: the value
-    must be greater), for the checks and the ROS descriptor (see :func:`rule`).
+    ``kind`` is one of ``double``, ``int``, ``double[]``, ``int[]``, ``string``,
+    ``string[]``, ``bool``; ``low`` and ``high`` bound a double or an int (inclusive),
+    ``above`` from below (exclusive: the value must be greater), for the checks and the
+    ROS descriptor (see :func:`rule`). ``one_for_all`` lets a ``double[]`` take a single
+    number too, as the list of that one value (``max_acceleration: 0.9`` for both axes).
     """
 
     name: str
@@ -52,6 +55,7 @@ class Param:
     high: float | None = None
     read_only: bool = False
     above: float | None = None
+    one_for_all: bool = False
 
 
 DRIVES = ('ideal', 'servo')
@@ -98,6 +102,31 @@ SHAPER_PARAMS = (
           0.0, 1e5),
 )
 
+#: The shaper's parameters that the two-axis shaper takes as they are, for both axes.
+_XY_SHARED = ('sample_rate', 'method', 'natural_frequencies', 'damping_ratios', 'max_jerk',
+              'command_length', 'max_command_length', 'minimum_time', 'derivative_modes',
+              'extra_frequencies', 'frequency_tolerance', 'damping_tolerance',
+              'residual_tolerance', 'trajectory_rate')
+#: The axes of the two-axis shaper, in the order of its lists and setpoints.
+AXES = ('x', 'y')
+
+XY_SHAPER_PARAMS = tuple(p for p in SHAPER_PARAMS if p.name in _XY_SHARED) + (
+    Param('natural_frequencies_y', 'double[]', [],
+          'modes of the y axis [rad/s], []: those of x (natural_frequencies)'),
+    Param('damping_ratios_y', 'double[]', [],
+          'damping ratios of the y modes, or one for all [-], []: damping_ratios'),
+    Param('max_acceleration', 'double[]', REQUIRED,
+          'acceleration limit [x, y], or one for both [m/s^2]', one_for_all=True),
+    Param('max_velocity', 'double[]', REQUIRED,
+          'velocity limit [x, y], or one for both [m/s]', one_for_all=True),
+    Param('initial_position', 'double[]', [0.0, 0.0], 'position [x, y] at start-up [m]',
+          read_only=True),
+    Param('position_limits', 'double[]', [],
+          '[x_min, x_max, y_min, y_max] goal positions [m], []: none'),
+    Param('joint_names', 'string[]', ['trolley_x', 'trolley_y'],
+          'joint names [x, y] in setpoint and joint_trajectory (ros2_control joints)'),
+)
+
 PLANT_PARAMS = (
     Param('masses', 'double[]', REQUIRED, 'point masses, top to bottom [kg]', read_only=True),
     Param('lengths', 'double[]', REQUIRED, 'cable lengths, top to bottom [m]', read_only=True),
@@ -139,7 +168,7 @@ def check_value(param: Param, value):
     if value is None:
         raise ConfigError(param.name, 'is required (no default)')
     value = convert_value(param, value)
-    if param.kind == 'double' and not _within(param, value):
+    if param.kind in ('double', 'int') and not _within(param, value):
         raise ConfigError(param.name, f'must be {rule(param)}, got {value!r}')
     return value
 
@@ -172,6 +201,12 @@ def convert_value(param: Param, value):
     name, kind = param.name, param.kind
     if kind == 'double':
         return _number(name, value)
+    if kind == 'int':
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(name, f'expected an integer, got {value!r}')
+        return value
+    if param.one_for_all and not isinstance(value, (list, tuple)):
+        return (_number(name, value),)
     if kind == 'string':
         if not isinstance(value, str):
             raise ConfigError(name, f'expected a string, got {value!r}')
@@ -187,6 +222,10 @@ def convert_value(param: Param, value):
     if kind == 'int[]':
         if not all(isinstance(x, int) and not isinstance(x, bool) for x in value):
             raise ConfigError(name, f'expected a list of integers, got {value!r}')
+        return tuple(value)
+    if kind == 'string[]':
+        if not all(isinstance(x, str) for x in value):
+            raise ConfigError(name, f'expected a list of strings, got {value!r}')
         return tuple(value)
     raise AssertionError(kind)
 
@@ -368,6 +407,76 @@ class ShaperConfig:
             return True
         return self.position_limits[0] <= position <= self.position_limits[1]
 
+
+
+@dataclass(frozen=True)
+class XYShaperConfig:
+    """The validated parameters of the two-axis shaper (see :data:`XY_SHAPER_PARAMS`).
+
+    One :class:`ShaperConfig` per axis, validated by the same checks as the one-axis
+    shaper's: the shared options, the axis's own modes, limits, start and position
+    limits, its joint name.
+    """
+
+    x: ShaperConfig
+    y: ShaperConfig
+
+    @classmethod
+    def from_values(cls, values: dict, start_within_limits: bool = True,
+                    any_method: bool = False) -> XYShaperConfig:
+        """Validate a mapping of the two-axis parameter names to values.
+
+        An axis's error names the two-axis parameter (``natural_frequencies_y``,
+        ``max_velocity``, ...) and the axis.
+        """
+        v = _checked(XY_SHAPER_PARAMS, values)
+        for name in ('max_acceleration', 'max_velocity'):
+            if len(v[name]) not in (1, 2):
+                raise ConfigError(name, f'expected [x, y] or one value for both, got '
+                                  f'{list(v[name])}')
+        for name, size, what in (('initial_position', (2,), '[x, y]'),
+                                 ('position_limits', (0, 4), '[x_min, x_max, y_min, y_max]'),
+                                 ('joint_names', (2,), '[x, y]')):
+            if len(v[name]) not in size:
+                raise ConfigError(name, f'expected {what}, got {list(v[name])}')
+        names = v['joint_names']
+        if not all(names) or names[0] == names[1]:
+            raise ConfigError('joint_names', f'expected two different names, got {list(names)}')
+        axes = []
+        for i, axis in enumerate(AXES):
+            own = {name: v[name] for name in _XY_SHARED}
+            own.update(max_acceleration=v['max_acceleration'][-1 if i else 0],
+                       max_velocity=v['max_velocity'][-1 if i else 0],
+                       initial_position=v['initial_position'][i],
+                       position_limits=v['position_limits'][2 * i:2 * i + 2],
+                       joint_name=names[i])
+            renamed = {}
+            if axis == 'y' and v['natural_frequencies_y']:
+                own['natural_frequencies'] = v['natural_frequencies_y']
+                renamed['natural_frequencies'] = 'natural_frequencies_y'
+            if axis == 'y' and v['damping_ratios_y']:
+                own['damping_ratios'] = v['damping_ratios_y']
+                renamed['damping_ratios'] = 'damping_ratios_y'
+            try:
+                axes.append(ShaperConfig.from_values(own, start_within_limits, any_method))
+            except ConfigError as exc:
+                raise ConfigError(renamed.get(exc.name, exc.name),
+                                  f'{exc.reason} (axis {axis})') from None
+        return cls(*axes)
+
+    @property
+    def axes(self) -> tuple[ShaperConfig, ShaperConfig]:
+        """Return the (x, y) configurations."""
+        return self.x, self.y
+
+    @property
+    def joint_names(self) -> tuple[str, str]:
+        """Return the (x, y) joint names."""
+        return self.x.joint_name, self.y.joint_name
+
+    def for_method(self, method: str) -> XYShaperConfig:
+        """Return this configuration for ``method`` (see :meth:`ShaperConfig.for_method`)."""
+        return XYShaperConfig(self.x.for_method(method), self.y.for_method(method))
 
 @dataclass(frozen=True)
 class PlantConfig:

@@ -19,7 +19,7 @@ from test_move import sampling_bound
 from shaped_cmd_ros.analysis import sample_times
 from shaped_cmd_ros.config import PlantConfig, ShaperConfig, load_params_file
 from shaped_cmd_ros.planners import make_planner
-from shaped_cmd_ros.planners.xy import AxisLimits, XYPlanner, build, scaled
+from shaped_cmd_ros.planners.xy import AxisLimits, PerAxisPlanner, XYPlanner, build, scaled
 from shaped_cmd_ros.plant.pendulum import Pendulum, linearize
 from shaped_cmd_ros.plant.xy import load_position, simulate_xy
 from shaped_cmd_ros.residual import residual
@@ -123,14 +123,32 @@ def test_different_modes_per_axis_finish_together(start, goal):
 
 
 def test_build_shares_one_design_for_the_same_modes():
-    slow_y = ShaperConfig.from_values({**load_params_file(QUINTUPLE, 'shaper'),
-                                       'max_velocity': 0.2, 'initial_position': 0.5})
-    xy = build(CFG, slow_y)
+    xy = build(CFG, slow_axis())
     assert xy.straight and xy.limits[1] == AxisLimits(0.2, 0.9)
-    with pytest.raises(ValueError, match="axis y: method 'torb'"):
+    with pytest.raises(ValueError, match="different methods: 'pic' and 'torb'"):
         build(CFG, CFG.for_method('torb'))
     with pytest.raises(ValueError, match='goal: expected two finite numbers'):
         xy.plan((0.0, 0.0), (1.0, math.nan))
+
+
+def test_other_methods_plan_each_axis_on_its_own():
+    torb_x, torb_y = CFG.for_method('torb'), slow_axis('torb')
+    xy = build(torb_x, torb_y)
+    assert isinstance(xy, PerAxisPlanner) and not xy.straight and xy.method == 'torb'
+    move = xy.plan((0.0, 0.5), (1.0, 0.75))
+    alone = (make_planner(torb_x).plan(0.0, 1.0), make_planner(torb_y).plan(0.5, 0.75))
+    assert move.x.segments == alone[0].segments and move.y.segments == alone[1].segments
+    assert move.duration == max(m.duration for m in alone)
+    p, v, a = move.sample(np.array([0.0, move.duration + 1.0]))
+    np.testing.assert_array_equal(p, [[0.0, 0.5], [1.0, 0.75]])  # from rest, to rest
+    np.testing.assert_array_equal(v, 0.0)
+    np.testing.assert_array_equal(a[1], 0.0)
+
+
+def slow_axis(method: str = 'pic') -> ShaperConfig:
+    """Return the quintuple rig's shaper as a y axis of lower max_velocity, at 0.5 m."""
+    return ShaperConfig.from_values({**load_params_file(QUINTUPLE, 'shaper'), 'method': method,
+                                     'max_velocity': 0.2, 'initial_position': 0.5})
 
 
 # -- the plant ------------------------------------------------------------------------

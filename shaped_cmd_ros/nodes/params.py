@@ -44,6 +44,7 @@ from typing import NamedTuple
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
+    IntegerRange,
     ParameterDescriptor,
     ParameterType,
     SetParametersResult,
@@ -71,9 +72,11 @@ from ..config import (
 #: The ROS parameter type of each kind of :class:`~shaped_cmd_ros.config.Param`.
 ROS_TYPES = {
     'double': ParameterType.PARAMETER_DOUBLE,
+    'int': ParameterType.PARAMETER_INTEGER,
     'double[]': ParameterType.PARAMETER_DOUBLE_ARRAY,
     'int[]': ParameterType.PARAMETER_INTEGER_ARRAY,
     'string': ParameterType.PARAMETER_STRING,
+    'string[]': ParameterType.PARAMETER_STRING_ARRAY,
     'bool': ParameterType.PARAMETER_BOOL,
 }
 
@@ -89,10 +92,12 @@ def descriptor(param: Param) -> ParameterDescriptor:
     taken for a double, and whether a value is required.
     """
     constraints = []
-    if param.kind == 'double' and rule(param):
+    if param.kind in ('double', 'int') and rule(param):
         constraints.append(rule(param))
     if param.kind.startswith('double'):
         constraints.append('an integer is taken for a double')
+    if param.one_for_all:
+        constraints.append('a single number is taken as the list of that one value')
     if param.default is REQUIRED:
         constraints.append('required: no default, must be given at start-up')
     d = ParameterDescriptor(
@@ -103,6 +108,8 @@ def descriptor(param: Param) -> ParameterDescriptor:
         low = -math.inf if param.low is None else param.low
         high = math.inf if param.high is None else param.high
         d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    if param.kind == 'int' and param.low is not None and param.high is not None:
+        d.integer_range = [IntegerRange(from_value=param.low, to_value=param.high, step=1)]
     return d
 
 
@@ -476,7 +483,7 @@ def usage(prog: str, summary: str, node_name: str, table: Iterable[Param],
              'a value):']
     width = max(len(p.name) for p in table)
     for p in table:
-        notes = [p.description] + ([rule(p)] if p.kind == 'double' and rule(p) else []) \
+        notes = [p.description] + ([rule(p)] if p.kind in ('double', 'int') and rule(p) else []) \
             + (['read only'] if p.read_only else [])
         lines.append(f'  {p.name:{width}}  {p.kind:8}  {_default(p.default):10}  '
                      + '; '.join(notes))

@@ -1,6 +1,6 @@
-"""Two-axis (x, y) PIC/WIC moves of a gantry trolley: a straight line, or in step.
+"""Two-axis (x, y) moves of a gantry trolley: a straight line, in step, or per axis.
 
-Two cases, by the axes' designs:
+Three cases, by the method and the axes' designs:
 
 * The same modes (and options) on both axes: one shape and command length for both. The
   move is a single shaped move of the path coordinate s along the straight line from
@@ -14,6 +14,11 @@ Two cases, by the axes' designs:
   (the longer move) is planned as alone; the faster one's cruise velocity is lowered to
   ``|d| / (T - tau)`` so that its move (two shaped segments of tau around the cruise)
   lasts exactly T. The path is then no straight line.
+* Any other method (``torb``, the impulse shapers, ``ruckig``): each axis is planned on
+  its own, as the one-axis shaper would, both starting together and each ending at its
+  own time (:class:`PerAxisPlanner`): the baseline of a controller that shapes each axis
+  independently. The path bends wherever one axis is still accelerating while the other
+  cruises or has stopped.
 """
 
 from __future__ import annotations
@@ -74,6 +79,16 @@ class XYPlanner:
     limits: tuple
 
     @property
+    def method(self) -> str:
+        """Return the registry name of the method (the same on both axes)."""
+        return self.x.method
+
+    @property
+    def command_length(self) -> float:
+        """Return the longer of the axes' command lengths [s]."""
+        return max(self.x.command_length, self.y.command_length)
+
+    @property
     def straight(self) -> bool:
         """Return True when both axes share one design: the moves are straight lines."""
         return self.x is self.y
@@ -122,6 +137,40 @@ class XYPlanner:
         return XYMove(*moves)
 
 
+@dataclass(frozen=True)
+class PerAxisPlanner:
+    """Plans each axis on its own with its one-axis planner: the per-axis baseline.
+
+    Both axes start together; each ends at its own time, the shorter one then at rest.
+    """
+
+    x: object
+    y: object
+    straight = False
+
+    @property
+    def method(self) -> str:
+        """Return the registry name of the method (the same on both axes)."""
+        return self.x.method
+
+    @property
+    def command_length(self) -> float:
+        """Return the longer of the axes' command lengths [s]."""
+        return max(self.x.command_length, self.y.command_length)
+
+    def plan(self, start, goal) -> XYMove:
+        """Return each axis's own move from rest at ``start`` to rest at ``goal`` (x, y) [m].
+
+        Raises
+        ------
+        ValueError
+            A start or goal that is not two finite numbers.
+
+        """
+        start, goal = _point(start, 'start'), _point(goal, 'goal')
+        return XYMove(self.x.plan(start[0], goal[0]), self.y.plan(start[1], goal[1]))
+
+
 def scaled(path: Move, factor: float, start: float, goal: float) -> Move:
     """Return ``start + factor * s(t)`` for a path move s from rest at 0, ending at ``goal``.
 
@@ -147,25 +196,31 @@ DESIGN_OPTIONS = ('method', 'command_length', 'minimum_time', 'derivative_modes'
                   'extra_frequencies', 'frequency_tolerance', 'residual_tolerance')
 
 
-def build(cfg_x, cfg_y) -> XYPlanner:
-    """Return the two-axis planner of two PIC/WIC configurations (x, then y).
+#: The methods whose moves keep both axes on one time base (straight or in step).
+SHAPED_METHODS = ('pic', 'wic')
 
-    When the axes have the same modes and design options (:data:`DESIGN_OPTIONS`), the
-    x axis's design serves both (its shape and command length; the y axis's limits may
-    differ): straight-line moves.
+
+def build(cfg_x, cfg_y) -> XYPlanner | PerAxisPlanner:
+    """Return the two-axis planner of two one-axis configurations (x, then y).
+
+    PIC and WIC: when the axes have the same modes and design options
+    (:data:`DESIGN_OPTIONS`), the x axis's design serves both (its shape and command
+    length; the y axis's limits may differ): straight-line moves; else moves in step.
+    Any other method: a :class:`PerAxisPlanner`.
 
     Raises
     ------
     ValueError
-        A method other than ``pic`` or ``wic``.
+        Axes with different methods.
     DesignError
         A design that cannot be met.
 
     """
-    for axis, cfg in (('x', cfg_x), ('y', cfg_y)):
-        if cfg.method not in ('pic', 'wic'):
-            raise ValueError(f'axis {axis}: method {cfg.method!r}: two-axis moves take pic or '
-                             'wic')
+    if cfg_x.method != cfg_y.method:
+        raise ValueError(f'the axes have different methods: {cfg_x.method!r} and '
+                         f'{cfg_y.method!r}')
+    if cfg_x.method not in SHAPED_METHODS:
+        return PerAxisPlanner(make_planner(cfg_x), make_planner(cfg_y))
     limits = tuple(AxisLimits(c.max_velocity, c.max_acceleration) for c in (cfg_x, cfg_y))
     x = make_planner(cfg_x)
     mx, my = cfg_x.modes, cfg_y.modes
