@@ -1,0 +1,16 @@
+# An x-y gantry carrying the five-pendulum load of Alshaya and Alhazza (2022), Table 1:
+# the load swings in both planes with the same modes (one cable), so the PIC of both
+# axes is the same and every move is a straight line. The bridge (x) is heavier and
+# slower than the trolley (y): per-axis limits.
+# Sections keyed /**/<node>: they apply to the node under any namespace (-r __ns:=/crane1).
+/**/shaper_xy:
+  ros__parameters:
+    method: pic
+    sample_rate: 500.0
+    # The quintuple rig's linear natural frequencies [rad/s] (see quintuple_pendulum.yaml).
+    natural_frequencies: [4.7130, 10.268, 17.410, 20.906, 30.570]
+    damping_ratios: [0.0]
+    max_acceleration: [0.9, 0.9]
+    max_velocity: [0.3, 0.25]
+    initial_position: [0.0, 0.0]
+    joint_names: [trolley_x, trolley_y]
