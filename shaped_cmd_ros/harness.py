@@ -17,10 +17,15 @@ stall out, so shaper and plant pause together instead of the plant missing setpo
 
 from __future__ import annotations
 
+import bisect
+import contextlib
 import dataclasses
+import math
 import time
+from collections.abc import Callable
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -29,7 +34,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from . import joystick
 from .config import PlantConfig, ShaperConfig
+from .joystick import REPEAT
 from .nodes.plant import MAX_CATCH_UP, TRAJECTORY_QOS, PlantNode
 from .nodes.shaper import ShaperNode
 from .runs import Run, swing_after
@@ -40,23 +47,39 @@ from .runs import Run, swing_after
 SWING_WINDOW = 2.0
 #: Longest wait for the nodes to connect, and for the trolley to start after the goal [s].
 CONNECT_TIMEOUT = 10.0
+#: Longest wait [s] beyond the script and the window for the last request's motion to end.
+RUN_TIMEOUT = 60.0
+#: Period of the recorder's timer that sends a joystick script's requests [s].
+PLAY_TICK = 0.01
 # Every joint_states message is one plant step: a queue of a few hundred milliseconds of
 # them survives a stalled callback without losing any.
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Recorder(Node):
-    """Publishes the goal; keeps every joint_states message and the peak input |a|.
+    """Publishes the goal or the joystick's requests; keeps joint_states and the peak |a|.
 
-    The input is the setpoint stream, or the trajectories with ``trajectory`` True.
+    The input is the setpoint stream, or the trajectories with ``trajectory`` True. With
+    a ``clock`` (the nodes' shared one) it also keeps the time each joint_states message
+    came (:attr:`arrivals`) and every setpoint with the time it came (:attr:`setpoints`),
+    and :meth:`play` sends a joystick script on ``velocity_command``.
     """
 
-    def __init__(self, trajectory: bool = False, **kwargs):
+    def __init__(self, trajectory: bool = False, clock=None, **kwargs):
         super().__init__('demo_recorder', **kwargs)
         self.states = []
+        self.arrivals = []  # clock time of each joint_states message [s], with a clock
+        self.setpoints = []  # (clock time [s], p, v, a), with a clock
+        self.requests = []  # (clock time [s], velocity [m/s]) of each request sent
+        self.resting = True  # the latest setpoint holds a rest (time_from_start 0)
+        self.moved = -math.inf  # clock time of the latest setpoint of a move [s]
         self.peak_acceleration = 0.0
+        self._clock = clock
+        self._script = ()
+        self._sent = (-1, -math.inf)  # step of the script and clock time of the last request
         self.goal = self.create_publisher(Float64, 'goal', 10)
-        self.create_subscription(JointState, 'joint_states', self.states.append, RECORD_QOS)
+        self.velocity = self.create_publisher(Float64, 'velocity_command', 10)
+        self.create_subscription(JointState, 'joint_states', self._on_state, RECORD_QOS)
         if trajectory:
             self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
                                      TRAJECTORY_QOS)
@@ -64,13 +87,53 @@ class Recorder(Node):
             self.create_subscription(JointTrajectoryPoint, 'setpoint', self._on_setpoint,
                                      RECORD_QOS)
 
+    def play(self, script, start: float) -> None:
+        """Send the joystick ``script`` from clock time ``start`` [s] on.
+
+        Each step's velocity goes out when its time comes, then again every
+        :data:`~.joystick.REPEAT` while it is held; a silence sends nothing. Timed by a
+        timer of period :data:`PLAY_TICK` that reads the clock.
+        """
+        self._script, self._start = tuple(script), start
+        self._times = [r.time for r in self._script]
+        self.create_timer(PLAY_TICK, self._on_play,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_play(self) -> None:
+        now = self._clock()
+        step = bisect.bisect_right(self._times, now - self._start) - 1
+        if step < 0 or self._script[step].velocity is None:
+            return
+        last_step, last_time = self._sent
+        if step == last_step and now - last_time < REPEAT:
+            return
+        velocity = float(self._script[step].velocity)
+        self.velocity.publish(Float64(data=velocity))
+        self.requests.append((now, velocity))
+        self._sent = step, now
+
+    def _on_state(self, msg: JointState) -> None:
+        self.states.append(msg)
+        if self._clock is not None:
+            self.arrivals.append(self._clock())
+
+    def _peak(self, point: JointTrajectoryPoint) -> None:
+        if point.accelerations:
+            self.peak_acceleration = max(self.peak_acceleration, abs(point.accelerations[0]))
+
     def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
-        if msg.accelerations:
-            self.peak_acceleration = max(self.peak_acceleration, abs(msg.accelerations[0]))
+        self._peak(msg)
+        if self._clock is not None:
+            now = self._clock()
+            self.setpoints.append((now, msg.positions[0], msg.velocities[0],
+                                   msg.accelerations[0]))
+            self.resting = msg.time_from_start.sec == 0 and msg.time_from_start.nanosec == 0
+            if not self.resting:
+                self.moved = now
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         for point in msg.points:
-            self._on_setpoint(point)
+            self._peak(point)
 
 
 class StallFreeClock:
@@ -107,14 +170,78 @@ class StallFreeClock:
         return self._now
 
 
-def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: float,
-             window: float = SWING_WINDOW, namespace: str = '/demo', stop=None) -> Run:
-    """Run one move of the real nodes in closed loop, in real time, and measure it.
+@dataclasses.dataclass(frozen=True)
+class _Rig:
+    """The nodes of one closed-loop run, connected, and the executor's spin."""
+
+    recorder: Recorder
+    clock: StallFreeClock
+    plant_clock: StallFreeClock
+    spin_until: Callable
+
+
+@contextlib.contextmanager
+def _rig(context, shaper: ShaperConfig, plant: PlantConfig, planner, namespace: str, stop,
+         record_clock: bool = False):
+    """Start fresh shaper, plant and recorder nodes; yield the connected :class:`_Rig`.
 
     Shaper and plant share a :class:`StallFreeClock` with a gap of one setpoint period, so
     that a stall of the process pauses both rather than making the plant miss setpoints
     (with the plant's input ``trajectory``, the plant has one of its own with a gap of
-    :data:`~.nodes.plant.MAX_CATCH_UP`).
+    :data:`~.nodes.plant.MAX_CATCH_UP`). With ``record_clock`` the recorder reads the
+    shared clock too (:class:`Recorder`). Everything is destroyed on the way out.
+    """
+    clock = StallFreeClock(1.0 / shaper.sample_rate)
+    # Following setpoints, the plant must pause with the stream: one clock for both.
+    # Following the trajectory on its own clock, the plant catches up by itself, and only
+    # a longer stall may be left out of its clock (the trajectory's start goes from the
+    # shaper's clock to the plant's over the ROS clock, which a stall left out while it
+    # travels would shift); the stream keeps a clock that never stalls it (a stall of the
+    # stream re-sends the move shifted, which the plant would follow).
+    trajectory = plant.input == 'trajectory'
+    plant_clock = StallFreeClock(MAX_CATCH_UP) if trajectory else clock
+    nodes = [
+        ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
+                   parameter_overrides=_overrides(shaper)),
+        PlantNode(clock=plant_clock, context=context, namespace=namespace,
+                  parameter_overrides=_overrides(plant)),
+        Recorder(trajectory, clock if record_clock else None, context=context,
+                 namespace=namespace),
+    ]
+    plant_node, recorder = nodes[1], nodes[2]
+    # The shaper's setpoint timer lives on a node of its own; in this one executor a goal
+    # callback delays the plant by the design time too, which its catch-up absorbs.
+    nodes.append(nodes[0].stream_node)
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+
+    def spin_until(done, timeout, what):
+        deadline = time.monotonic() + timeout
+        while not done():
+            if stop is not None and stop.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{what} within {timeout:g} s')
+            executor.spin_once(timeout_sec=0.05)
+
+    try:
+        spin_until(lambda: (recorder.goal.get_subscription_count() > 0
+                            and recorder.velocity.get_subscription_count() > 0
+                            and plant_node.receiving and recorder.states),
+                   CONNECT_TIMEOUT, 'the shaper and the plant did not connect')
+        yield _Rig(recorder, clock, plant_clock, spin_until)
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+
+
+def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: float,
+             window: float = SWING_WINDOW, namespace: str = '/demo', stop=None) -> Run:
+    """Run one move of the real nodes in closed loop, in real time, and measure it.
+
+    The nodes run as :func:`_rig` starts them, on a shared :class:`StallFreeClock`.
 
     Parameters
     ----------
@@ -150,42 +277,8 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
 
     """
     planned = planner.plan(shaper.initial_position, goal)
-    clock = StallFreeClock(1.0 / shaper.sample_rate)
-    # Following setpoints, the plant must pause with the stream: one clock for both.
-    # Following the trajectory on its own clock, the plant catches up by itself, and only
-    # a longer stall may be left out of its clock (the trajectory's start goes from the
-    # shaper's clock to the plant's over the ROS clock, which a stall left out while it
-    # travels would shift); the stream keeps a clock that never stalls it (a stall of the
-    # stream re-sends the move shifted, which the plant would follow).
-    plant_clock = StallFreeClock(MAX_CATCH_UP) if plant.input == 'trajectory' else clock
-    nodes = [
-        ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
-                   parameter_overrides=_overrides(shaper)),
-        PlantNode(clock=plant_clock, context=context, namespace=namespace,
-                  parameter_overrides=_overrides(plant)),
-        Recorder(plant.input == 'trajectory', context=context, namespace=namespace),
-    ]
-    plant_node, recorder = nodes[1], nodes[2]
-    # The shaper's setpoint timer lives on a node of its own; in this one executor a goal
-    # callback delays the plant by the design time too, which its catch-up absorbs.
-    nodes.append(nodes[0].stream_node)
-    executor = EventsExecutor(context=context)
-    for node in nodes:
-        executor.add_node(node)
-
-    def spin_until(done, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not done():
-            if stop is not None and stop.is_set():
-                raise KeyboardInterrupt
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'{what} within {timeout:g} s')
-            executor.spin_once(timeout_sec=0.05)
-
-    try:
-        spin_until(lambda: (recorder.goal.get_subscription_count() > 0
-                            and plant_node.receiving and recorder.states),
-                   CONNECT_TIMEOUT, 'the shaper and the plant did not connect')
+    with _rig(context, shaper, plant, planner, namespace, stop) as rig:
+        recorder, spin_until = rig.recorder, rig.spin_until
         del recorder.states[:-1]  # the last rest state before the goal
         recorder.goal.publish(Float64(data=float(goal)))
         spin_until(lambda: recorder.states[-1].velocity[0] != 0.0,
@@ -197,15 +290,94 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
         end = start + planned.duration + window
         spin_until(lambda: _stamp(recorder.states[-1]) >= end,
                    planned.duration + window + CONNECT_TIMEOUT, 'the move did not end')
-    finally:
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
     t = np.array([_stamp(m) for m in recorder.states]) - start
     q = np.array([m.position for m in recorder.states])
     return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], recorder.peak_acceleration,
                swing_after(t, q[:, 1:], planned.duration, window), window,
-               plant_clock.left_out, plant.input)
+               rig.plant_clock.left_out, plant.input)
+
+
+def run_joystick(context, shaper: ShaperConfig, plant: PlantConfig, planner,
+                 script=joystick.SCRIPT, window: float = joystick.FINAL_WINDOW,
+                 namespace: str = '/demo', stop=None) -> joystick.JoystickRun:
+    """Run a joystick script on the real nodes in closed loop, in real time, and record it.
+
+    The nodes run as :func:`_rig` starts them; the recorder sends the script's requests
+    on ``velocity_command`` at their times on the shared clock (:meth:`Recorder.play`)
+    and records the setpoints and joint_states on it. The run ends ``window`` after the
+    motion that the last request started has come to rest (at the limit ahead: the
+    shaper stops there by itself).
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+        An initialised context.
+    shaper : ShaperConfig
+        Parameters of the ``shaper`` node: ``position_limits`` set (the last request
+        drives into one), ``velocity_timeout`` that the script's silences outlast.
+    plant : PlantConfig
+        Parameters of the ``plant`` node; input ``setpoint``.
+    planner : Planner
+        The planner of ``shaper``, designed once by the caller.
+    script : tuple of Request
+        The joystick's steps (:data:`~.joystick.SCRIPT` by default).
+    window : float
+        Time recorded after the last motion has come to rest [s].
+    namespace : str
+        Namespace of the nodes and so of their topics.
+    stop : threading.Event, optional
+        Ends the run early when set.
+
+    Returns
+    -------
+    JoystickRun
+        The record, every time from the script's start on the shared clock.
+
+    Raises
+    ------
+    ValueError
+        A script that cannot run (:func:`~.joystick.check_script`), no position_limits, or
+        the plant's input not ``setpoint``.
+    RuntimeError
+        If the nodes do not connect or the last request's motion does not end in time.
+    KeyboardInterrupt
+        When ``stop`` is set.
+
+    """
+    joystick.check_script(script, shaper.velocity_timeout)
+    if not shaper.position_limits:
+        raise ValueError('run_joystick: the shaper needs position_limits (the last request '
+                         'drives into one)')
+    if plant.input != 'setpoint':
+        raise ValueError(f'run_joystick: the plant follows the setpoint stream, not '
+                         f'{plant.input!r}')
+    with _rig(context, shaper, plant, planner, namespace, stop, record_clock=True) as rig:
+        recorder, clock = rig.recorder, rig.clock
+        start = clock()
+        recorder.play(script, start)
+        last = start + script[-1].time
+        # The last request's motion: setpoints of a move after it, then a rest held for
+        # the window.
+        rig.spin_until(lambda: (recorder.moved > last and recorder.resting
+                                and clock() >= recorder.moved + window),
+                       script[-1].time + window + RUN_TIMEOUT,
+                       "the last request's motion did not end")
+    stamps = np.array([_stamp(m) for m in recorder.states])
+    # joint_states are stamped with the time they simulate on the plant's ROS time, which
+    # is the shared clock plus an offset read once; a state comes after the time it
+    # simulates, so the offset is the largest stamp less arrival (to the least delivery
+    # delay, well under a plant step in one process).
+    offset = np.max(stamps - np.array(recorder.arrivals))
+    q = np.array([m.position for m in recorder.states])
+    v = np.array([m.velocity[0] for m in recorder.states])
+    requests = np.array(recorder.requests).reshape(-1, 2)
+    setpoints = np.array(recorder.setpoints).reshape(-1, 4)
+    requests[:, 0] -= start
+    setpoints[:, 0] -= start
+    return joystick.JoystickRun(shaper.method, tuple(script), shaper.velocity_timeout,
+                                tuple(shaper.position_limits), requests, setpoints,
+                                stamps - offset - start, q[:, 0], v, q[:, 1:],
+                                rig.clock.left_out)
 
 
 def _overrides(cfg) -> list[Parameter]:

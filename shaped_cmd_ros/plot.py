@@ -120,6 +120,52 @@ def plot_runs(path: str, runs: list, goal: float) -> None:
     _save(fig, path, dpi=110)
 
 
+def plot_joystick(path: str, runs: list) -> None:
+    """Draw joystick runs: velocity command and trolley velocity, position, swing over time.
+
+    ``runs`` are :class:`~shaped_cmd_ros.joystick.JoystickRun` of one script, the
+    reference first. The command is the velocity held (none in a silence); the swing is
+    max |theta_i| over every cable, on a log scale (the shaped runs' is 1e-3 of the
+    ramp's); dotted lines mark the start of each change of the first run, shaded spans
+    the swing windows of the last.
+    """
+    from .joystick import changes
+
+    fig, axes = _figure(3, figsize=(11, 8), sharex=True)
+    axes = axes[:, 0]
+    first = runs[0]
+    # The command: each request held until the next one, none through a silence.
+    steps = [(r.time, np.nan if r.velocity is None else r.velocity) for r in first.script]
+    times = [t for t, _ in steps] + [float(first.t[-1])]
+    held = [v for _, v in steps] + [steps[-1][1]]
+    axes[0].step(times, held, where='post', color='k', lw=1.6, ls='--',
+                 label='velocity_command')
+    for r in runs:
+        axes[0].plot(r.t, r.velocity, lw=1.0, label=f'{r.method}: trolley')
+        axes[1].plot(r.t, r.position, lw=1.0, label=r.method)
+        swing = np.degrees(np.max(np.abs(r.theta), axis=1))
+        axes[2].semilogy(r.t, np.maximum(swing, 1e-5), lw=0.8, label=r.method)
+    for bound in first.limits:
+        axes[1].axhline(bound, color='tab:red', lw=0.8, ls=':')
+    for c in changes(runs[-1]):
+        axes[2].axvspan(c.end, c.until, color='0.93')
+    for c in changes(first):
+        for ax in axes:
+            ax.axvline(c.start, color='0.5', lw=0.7, ls=':')
+        axes[0].annotate(c.label, (c.start, 1.0), xycoords=('data', 'axes fraction'),
+                         fontsize=7, rotation=90, va='top', ha='right')
+    axes[0].set_ylabel('velocity [m/s]')
+    axes[1].set_ylabel('trolley [m]\n(dotted: position_limits)')
+    axes[2].set_ylabel('max |theta_i| [deg]')
+    axes[2].set_ylim(1e-4, 180.0)
+    axes[2].set_xlabel(f'time from the start of the script [s] (shaded: {runs[-1].method} '
+                       'swing windows)')
+    for ax in axes:
+        ax.grid(True, which='both', alpha=0.3)
+        ax.legend(fontsize=7, loc='upper right')
+    _save(fig, path, dpi=110)
+
+
 def plot_workflow(path: str, workflow) -> None:
     """Draw the identification workflow (:class:`~shaped_cmd_ros.workflow.Workflow`).
 

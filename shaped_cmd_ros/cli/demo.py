@@ -12,8 +12,10 @@ rig. ``--input`` chooses what the plant follows: the ``setpoint`` stream, the sh
 ``joint_trajectory`` sampled on the plant's clock, or ``both`` (the default: one table
 each).
 
-With ``--workflow`` it runs the identification workflow instead (a test move, its modes
-identified, designs at them compared with those at the configured modes): see
+With ``--joystick`` it runs a scripted joystick on the operator assist instead, against
+the unshaped ramp: see :mod:`shaped_cmd_ros.cli.demo_joystick`. With ``--workflow`` it
+runs the identification workflow instead (a test move, its modes identified, designs at
+them compared with those at the configured modes): see
 :mod:`shaped_cmd_ros.cli.demo_workflow`.
 """
 
@@ -41,6 +43,7 @@ from ..config import (
 )
 from ..design import DesignError
 from ..harness import SWING_WINDOW, Run, run_move
+from ..joystick import LIMITS as JOYSTICK_LIMITS
 from ..nodes.runner import stop_on_signals
 from ..planners import METHODS, make_planner
 from ..workflow import BAND, FREE_RESPONSE, TEST_MOVE
@@ -58,8 +61,9 @@ def _parser() -> argparse.ArgumentParser:
         'nodes after --ros-args, as for shaper_node and plant_node).')
     p.add_argument('--goal', type=float, default=None,
                    help='target position [m] (default: 1.0 m from initial_position)')
-    p.add_argument('--methods', default=','.join(DEFAULT_METHODS),
-                   help='comma-separated methods (default: %(default)s)')
+    p.add_argument('--methods', default=None,
+                   help='comma-separated methods (default: ' + ','.join(DEFAULT_METHODS)
+                   + '; with --joystick: torb and the configured method)')
     p.add_argument('--plot', metavar='FILE.png', default='demo.png',
                    help='figure of trolley position and angles per method (default: '
                    '%(default)s in the current directory)')
@@ -83,6 +87,16 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument('--band', type=float, default=BAND,
                    help='frequency band of the robust pic, at least the identified '
                    'uncertainty (default: %(default)s = +-5 %%)')
+    j = p.add_argument_group('operator assist (--joystick)')
+    j.add_argument('--joystick', action='store_true',
+                   help='a scripted joystick on velocity_command (start, speed up, reversal, '
+                   'release, restart, silence until velocity_timeout stops it, a request '
+                   'into the upper limit), one run per method against the unshaped torb '
+                   'ramp: the swing after each change and the latency (the plant follows '
+                   'the setpoint stream; --goal, --window and --input are not used)')
+    j.add_argument('--limits', type=float, nargs=2, metavar=('MIN', 'MAX'), default=None,
+                   help='position_limits of the joystick run [m] (default: initial_position '
+                   f'{JOYSTICK_LIMITS[0]:+g}, {JOYSTICK_LIMITS[1]:+g})')
     p.add_argument('--input', choices=INPUTS + ('both',), default='both',
                    help="what the plant follows: the setpoint stream, the joint_trajectory "
                    "sampled on its own clock, or both, one table each (default: %(default)s)")
@@ -130,7 +144,7 @@ def run(argv) -> int:
     if args.drive is not None:
         plant_values = {**plant_values, 'drive': args.drive}
     plant_cfg = PlantConfig.from_values(plant_values)
-    methods = _methods(args.methods)
+    methods = None if args.methods is None else _methods(args.methods)
     inputs = INPUTS if args.input == 'both' else (args.input,)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
     if not np.isfinite(goal) or not cfg.within_limits(goal):
@@ -139,13 +153,20 @@ def run(argv) -> int:
         raise ConfigError('--window', f'must be > 0 s, got {args.window:g}')
     if goal == cfg.initial_position:
         raise ConfigError('--goal', f'{goal:g} m is where the move starts: nothing to compare')
+    if args.joystick and args.workflow:
+        raise ConfigError('--joystick', 'one of --joystick and --workflow, not both')
+    if args.joystick:
+        from .demo_joystick import run as run_joystick_demo
+        code = run_joystick_demo(argv, args, methods, cfg, plant_cfg)
+        print(f'demo took {time.monotonic() - began:.1f} s')
+        return code
     if args.workflow:
         from .demo_workflow import run as run_workflow_demo
         code = run_workflow_demo(argv, args, cfg, plant_cfg, goal)
         print(f'demo took {time.monotonic() - began:.1f} s')
         return code
     planners, notes = {}, []
-    for method in methods:
+    for method in methods or DEFAULT_METHODS:
         try:
             planners[method] = make_planner(cfg.for_method(method))
         except DesignError as exc:
