@@ -25,6 +25,10 @@ RETARGET_ATTEMPTS = 6
 #: a stall of its own thread and shifts the move's time base (see :meth:`Stream.sample`).
 #: Timer jitter on a busy machine stays well below (p99 about one period).
 STALL_PERIODS = 5
+#: The stream's guess of a retarget's computing time [s] until it has measured one (a PIC
+#: of several modes on a slow machine): the first change of a motion in progress switches
+#: twice this after it is asked for, later ones twice the measured time.
+FIRST_RETARGET_COST = 0.05
 
 
 class GoalRejected(ValueError):
@@ -71,9 +75,8 @@ class Stream:
         # time_from_start of the latest sample of the current move: a retarget may only
         # switch after it.
         self._last_t = -math.inf
-        # Duration of the latest retarget computation on the clock [s]; the first guess
-        # covers a PIC of several modes on a slow machine.
-        self._retarget_cost = 0.05
+        # Duration of the latest retarget computation on the clock [s].
+        self._retarget_cost = FIRST_RETARGET_COST
         self._last_sample = None  # clock time of the latest sample of a move [s]
         self.last_move: Move | None = None
         # Operator assist: (velocity, limits) of the latest accepted request and its

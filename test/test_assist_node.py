@@ -6,7 +6,6 @@ from the core: the node's final move, sampled at the published times.
 """
 
 import os
-import time
 
 import installed
 import numpy as np
@@ -20,6 +19,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from shaped_cmd_ros.config import load_params_file
 from shaped_cmd_ros.nodes.shaper import VELOCITY_CHECK_PERIOD, ShaperNode
+from shaped_cmd_ros.stream import FIRST_RETARGET_COST
 
 pytestmark = pytest.mark.ros
 
@@ -64,39 +64,75 @@ def assisted(ros_context, spin_in_background, wait_until):
     return start
 
 
-def test_requests_cruise_and_the_timeout_stops_with_the_stream_the_move(assisted,
-                                                                         wait_until):
-    node, probe = assisted(velocity_timeout=0.3, position_limits=[-1.0, 1.0])
-    mark = len(probe.setpoints)
-    # The operator holds 0.1 m/s, repeating it every 0.1 s, for about 1.5 s.
-    for _ in range(15):
-        sent = time.monotonic()  # the stream's clock too
-        probe.pub.publish(Float64(data=0.1))
-        time.sleep(0.1)
-    # The last request as the stream took it, on its own clock (not as it was sent: the
-    # delivery in between is the middleware's, and a busy machine stretches it).
-    wait_until(lambda: node.stream._request_time >= sent, 0.25, 'the last request')
-    last_request = node.stream._request_time
-    wait_until(lambda: not node.stream.moving, 10.0, 'the timeout never stopped the assist')
-    wait_until(lambda: probe.setpoints[-1][0] == 0.0, 5.0, 'no rest setpoint')
-    move = node.stream.last_move
-    rows = np.array(probe.setpoints[mark:])
-    moving = rows[:, 0] > 0.0
-    t = rows[moving, 0]
-    for column, expected in zip(rows[moving, 1:].T, move.sample(t), strict=True):
-        assert np.max(np.abs(column - expected)) <= EXACT
-    assert np.max(rows[:, 2]) == pytest.approx(0.1, abs=1e-12)  # the cruise was reached
-    # The stop: the last shaped segment, begun no sooner than the timeout after the last
-    # request and at most the check period, the stream's lead and a margin later.
-    stop_start = move.starts[-2] + node.stream._start
-    assert 0.3 <= stop_start - last_request
-    # The stream's own stalls shift the move's time base later (a busy machine): the
-    # time they account for is not the node's delay.
-    assert stop_start - node.stream.stalled_time - last_request <= \
-        0.3 + VELOCITY_CHECK_PERIOD + 0.2
-    assert move.end_velocity == pytest.approx(0.0, abs=1e-9)
-    assert rows[-1, 2] == 0.0 and rows[-1, 1] == move.end_position
-    assert probe.statuses[-1]['state'] == 'idle'
+class Tap:
+    """Stands in for a node's publisher: keeps every message, then publishes it."""
+
+    def __init__(self, publisher):
+        self.publisher = publisher
+        self.messages = []
+
+    def publish(self, msg):
+        """Keep ``msg`` and publish it."""
+        self.messages.append(msg)
+        self.publisher.publish(msg)
+
+
+def test_requests_cruise_and_the_timeout_stops_with_the_stream_the_move(ros_context,
+                                                                         manual_clock):
+    # On the manual clock, with the node's timer callbacks called in their order at their
+    # periods (the setpoint tick every sample period, the timeout check every
+    # VELOCITY_CHECK_PERIOD) and the requests handed to their callback: the timeout
+    # logic exactly, with no wall clock in it.
+    timeout = 0.3
+    params = [Parameter(k, value=v) for k, v in dict(
+        VALUES, velocity_timeout=timeout, position_limits=[-1.0, 1.0]).items()]
+    node = ShaperNode(clock=manual_clock, context=ros_context, parameter_overrides=params)
+    try:
+        setpoints = node._setpoint_pub = Tap(node._setpoint_pub)
+        statuses = node._status_pub = Tap(node._status_pub)
+        period = 1.0 / node.config.sample_rate
+        check = round(VELOCITY_CHECK_PERIOD / period)  # ticks per timeout check
+        repeat = round(0.1 / period)  # the operator repeats the request every 0.1 s
+        assert check * period == pytest.approx(VELOCITY_CHECK_PERIOD, abs=1e-12)
+        tick, last_request, decided = 0, None, None
+        while tick == 0 or node.stream.moving:
+            assert tick < 10 * round(1.0 / period), 'the timeout never stopped the assist'
+            if tick < 15 * repeat and tick % repeat == 0:  # for about 1.5 s
+                node._on_velocity(Float64(data=0.1))
+                last_request = manual_clock.now
+            if tick % check == 0:
+                cruise = node.stream.last_move
+                node._on_velocity_check()
+                if decided is None and node.stream.last_move is not cruise:
+                    decided = manual_clock.now  # the check that stopped the assist
+            manual_clock.now += period
+            node._on_tick()
+            tick += 1
+        move = node.stream.last_move
+        rows = np.array([(m.time_from_start.sec + 1e-9 * m.time_from_start.nanosec,
+                          m.positions[0], m.velocities[0], m.accelerations[0])
+                         for m in setpoints.messages])
+        moving = rows[:, 0] > 0.0
+        t = rows[moving, 0]
+        for column, expected in zip(rows[moving, 1:].T, move.sample(t), strict=True):
+            assert np.max(np.abs(column - expected)) <= EXACT
+        assert np.max(rows[:, 2]) == pytest.approx(0.1, abs=1e-12)  # the cruise was reached
+        # The stop is decided at the first check at least the timeout after the last
+        # request, so less than a check period later (to the rounding of the clock's
+        # sums); the stop, the last shaped segment, begins the stream's lead after it:
+        # twice its first guess of the planning time, as no change of this motion was
+        # planned before (the repeated requests change nothing).
+        assert timeout <= decided - last_request < timeout + VELOCITY_CHECK_PERIOD + EXACT
+        assert node.stream.stalls == 0
+        stop_start = move.starts[-2] + node.stream._start
+        lead = max(2 * period, 2 * FIRST_RETARGET_COST)
+        assert stop_start - decided == pytest.approx(lead, abs=EXACT)
+        assert move.end_velocity == pytest.approx(0.0, abs=1e-9)
+        assert rows[-1, 2] == 0.0 and rows[-1, 1] == move.end_position
+        state = {kv.key: kv.value for kv in statuses.messages[-1].values}['state']
+        assert state == 'idle'
+    finally:
+        node.destroy_node()
 
 
 def test_a_non_finite_request_is_refused_and_the_stream_holds(assisted, wait_until):
