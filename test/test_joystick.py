@@ -1,0 +1,105 @@
+"""The joystick record cut into changes: latency, end of each change, swing window; scripts.
+
+A synthetic record with known answers: setpoints at 500 Hz of ramps and holds, cable
+angles zero but for spikes placed inside each swing window (they must count) and inside
+each change (they must not).
+"""
+
+import numpy as np
+import pytest
+
+from shaped_cmd_ros.joystick import (
+    SCRIPT,
+    TIMEOUT,
+    JoystickRun,
+    Request,
+    changes,
+    check_script,
+    limit_ahead,
+    past_limit,
+)
+
+SCRIPT_3 = (Request(0.0, 0.1, 'go'), Request(1.0, None, 'quiet'), Request(2.0, 0.2, 'on'))
+TIMEOUT_S = 0.5
+#: (start, end, velocity at the end) of each ramp [s, s, m/s]; holds in between.
+RAMPS = ((0.004, 0.3, 0.1), (1.47, 1.8, 0.0), (2.006, 2.5, 0.2), (3.0, 3.3, 0.0))
+#: (time [s], cable, angle [rad]) of the spikes: three in the windows, three in changes.
+INSIDE = ((0.8, 0, 0.01), (1.9, 1, 0.02), (3.5, 0, 0.03))
+DURING = ((0.2, 1, 0.5), (1.6, 0, 0.7), (2.3, 1, 0.9))
+
+
+def velocity(t):
+    """Return (v, a) of the ramps and holds at times t [s]."""
+    v, a = np.zeros_like(t), np.zeros_like(t)
+    before = 0.0
+    for start, end, after in RAMPS:
+        slope = (after - before) / (end - start)
+        ramp = (t > start) & (t < end)
+        v[ramp] = before + slope * (t[ramp] - start)
+        a[ramp] = slope
+        v[t >= end] = after  # exactly the held velocity, as a cruise samples it
+        before = after
+    return v, a
+
+
+def synthetic(last_velocity=0.2):
+    script = SCRIPT_3[:2] + (Request(2.0, last_velocity, 'on'),)
+    sent = np.concatenate([np.arange(20) * 0.05, 2.0 + np.arange(30) * 0.05])
+    requests = np.column_stack([sent, np.where(sent < 1.0, 0.1, last_velocity)])
+    ts = 0.001 + 0.002 * np.arange(2000)  # setpoints come between the request times
+    v, a = velocity(ts)
+    setpoints = np.column_stack([ts, np.zeros_like(ts), v, a])
+    t = 0.001 * np.arange(4001)
+    theta = np.zeros((t.size, 2))
+    for when, cable, angle in INSIDE + DURING:
+        theta[np.argmin(np.abs(t - when)), cable] = -angle
+    return JoystickRun('pic', script, TIMEOUT_S, (-1.0, 1.0), requests, setpoints, t,
+                       np.zeros_like(t), np.zeros_like(t), theta, 0.0)
+
+
+def test_changes_have_their_latency_end_window_and_swing():
+    got = changes(synthetic())
+    assert [c.label for c in got] == ['go', TIMEOUT, 'on']
+    assert [c.request for c in got] == [0.1, None, 0.2]
+    # The timeout falls due at the last request before the silence plus velocity_timeout.
+    starts = [0.0, 0.95 + TIMEOUT_S, 2.0]
+    # The first setpoint inside each ramp, and the first after it.
+    first = [0.005, 1.471, 2.007]
+    ends = [0.301, 1.801, 3.301]
+    untils = [starts[1], starts[2], 4.0]
+    for c, start, f, end, until, (_, _, angle) in zip(got, starts, first, ends, untils,
+                                                      INSIDE, strict=True):
+        assert c.start == pytest.approx(start, abs=1e-12)
+        assert c.latency == pytest.approx(f - start, abs=1e-12)
+        assert c.end == pytest.approx(end, abs=1e-12)
+        assert c.until == pytest.approx(until, abs=1e-12)
+        assert c.swing == angle  # the spike inside the window, not the larger ones outside
+
+
+def test_the_limit_ahead_is_that_of_the_last_request():
+    ahead, behind = synthetic(0.2), synthetic(-0.2)
+    assert limit_ahead(ahead) == 1.0 and limit_ahead(behind) == -1.0
+    assert past_limit(ahead, 1.25) == pytest.approx(0.25)
+    assert past_limit(behind, -1.25) == pytest.approx(0.25)
+    assert past_limit(behind, 0.5) == pytest.approx(-1.5)
+
+
+def test_the_default_script_runs_with_the_default_timeout():
+    check_script(SCRIPT, 0.5)
+    kinds = [r.velocity for r in SCRIPT]
+    assert None in kinds and 0.0 in kinds  # a silence (the timeout) and a release
+    assert any(a * b < 0.0 for a, b in zip(kinds[:2], kinds[1:3], strict=True))  # reversal
+
+
+@pytest.mark.parametrize('script, timeout, words', [
+    ((), 0.5, 'times must start at 0 s'),
+    ((Request(0.5, 0.1, 'late'),), 0.5, 'times must start at 0 s'),
+    ((Request(0.0, 0.1, 'a'), Request(0.0, 0.2, 'b')), 0.5, 'increase'),
+    ((Request(0.0, float('nan'), 'a'),), 0.5, 'not finite'),
+    ((Request(0.0, 0.1, 'a'), Request(1.0, 0.0, 'b')), 0.5, 'last step'),
+    (SCRIPT_3, 0.0, 'needs a velocity_timeout in (0, 1) s'),
+    (SCRIPT_3, 1.0, 'needs a velocity_timeout'),
+])
+def test_a_script_that_cannot_run_is_one_clear_error(script, timeout, words):
+    with pytest.raises(ValueError, match=words.replace('(', r'\(').replace(')', r'\)')):
+        check_script(script, timeout)
