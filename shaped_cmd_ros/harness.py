@@ -10,6 +10,11 @@ plant follows the shaper's ``joint_trajectory`` instead of ``setpoint``). The sw
 after the stop is max |theta_i| over every cable and over a window from the end of the
 planned move, the move's start being the last rest state before the trolley moves.
 
+:func:`run_joystick` runs the same rig on the operator assist: the recorder plays a
+joystick script on ``velocity_command`` (:mod:`shaped_cmd_ros.joystick`) and records the
+setpoints and joint_states on the nodes' shared clock. Both runs start their nodes with
+one :func:`_rig`.
+
 Time is real time, on a clock that both nodes share (:class:`StallFreeClock`): when the
 machine starves the process for more than one setpoint period, the clock leaves the
 stall out, so shaper and plant pause together instead of the plant missing setpoints.
