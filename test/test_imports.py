@@ -13,7 +13,7 @@ PACKAGE = 'shaped_cmd_ros'
 #: The ROS side: the nodes, the closed-loop harness and the tools that spin them. Every
 #: other module is the core and must import without rclpy.
 ROS_SIDE = ('shaped_cmd_ros.nodes', 'shaped_cmd_ros.harness', 'shaped_cmd_ros.cli.demo',
-            'shaped_cmd_ros.cli.demo_workflow',
+            'shaped_cmd_ros.cli.demo_workflow', 'shaped_cmd_ros.cli.demo_joystick',
             'shaped_cmd_ros.cli.identify_live')
 
 
