@@ -22,7 +22,6 @@ stall out, so shaper and plant pause together instead of the plant missing setpo
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import dataclasses
 import math
@@ -41,7 +40,6 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import joystick
 from .config import PlantConfig, ShaperConfig
-from .joystick import REPEAT
 from .nodes.plant import MAX_CATCH_UP, TRAJECTORY_QOS, PlantNode
 from .nodes.shaper import ShaperNode
 from .runs import Run, swing_after
@@ -81,7 +79,7 @@ class Recorder(Node):
         self.peak_acceleration = 0.0
         self._clock = clock
         self._script = ()
-        self._sent = (-1, -math.inf)  # step of the script and clock time of the last request
+        self._sent = (-1, -math.inf)  # step and script time of the latest request
         self.goal = self.create_publisher(Float64, 'goal', 10)
         self.velocity = self.create_publisher(Float64, 'velocity_command', 10)
         self.create_subscription(JointState, 'joint_states', self._on_state, RECORD_QOS)
@@ -96,26 +94,22 @@ class Recorder(Node):
         """Send the joystick ``script`` from clock time ``start`` [s] on.
 
         Each step's velocity goes out when its time comes, then again every
-        :data:`~.joystick.REPEAT` while it is held; a silence sends nothing. Timed by a
-        timer of period :data:`PLAY_TICK` that reads the clock.
+        :data:`~.joystick.REPEAT` while it is held; a silence sends nothing
+        (:func:`~.joystick.due`). Timed by a timer of period :data:`PLAY_TICK` that reads
+        the clock.
         """
         self._script, self._start = tuple(script), start
-        self._times = [r.time for r in self._script]
         self.create_timer(PLAY_TICK, self._on_play,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_play(self) -> None:
         now = self._clock()
-        step = bisect.bisect_right(self._times, now - self._start) - 1
-        if step < 0 or self._script[step].velocity is None:
+        request = joystick.due(self._script, now - self._start, self._sent)
+        if request is None:
             return
-        last_step, last_time = self._sent
-        if step == last_step and now - last_time < REPEAT:
-            return
-        velocity = float(self._script[step].velocity)
-        self.velocity.publish(Float64(data=velocity))
-        self.requests.append((now, velocity))
-        self._sent = step, now
+        self.velocity.publish(Float64(data=request[1]))
+        self.requests.append((now, request[1]))
+        self._sent = request[0], now - self._start
 
     def _on_state(self, msg: JointState) -> None:
         self.states.append(msg)

@@ -9,17 +9,22 @@ each, the latency from the request to the first setpoint that differs from the s
 before it, the end of the change (the first setpoint after the last one with a non-zero
 acceleration) and the swing max |theta_i| over every cable from that end to the start of
 the next change. ROS-free; the closed-loop run is :func:`shaped_cmd_ros.harness.
-run_joystick`.
+run_joystick`, and :func:`simulate_joystick` its offline twin (deterministic: the real
+:class:`~shaped_cmd_ros.stream.Stream` on a manual clock, its samples through
+:meth:`~shaped_cmd_ros.plant.drive.Plant.simulate`).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .plant.pendulum import split_state
 from .runs import swing_after
+from .stream import VELOCITY_CHECK_PERIOD, Stream
 
 
 @dataclass(frozen=True)
@@ -62,10 +67,14 @@ SCRIPT = (
 LIMITS = (-0.5, 1.6)
 #: Period at which a held request is sent again [s] (joy_node's autorepeat of 20 Hz).
 REPEAT = 0.05
+# Slack on REPEAT [s], so that on a grid of whole steps a repeat is due at its step.
+_REPEAT_SLACK = 1e-9
 #: Record kept after the stop at the limit [s]: over one period of the slowest mode.
 FINAL_WINDOW = 1.4
 #: Label of the timeout's stop in :func:`changes` (the step of a silence).
 TIMEOUT = 'timeout'
+#: Longest simulated time [s] beyond the script and the window for the last motion to end.
+SIMULATE_LIMIT = 120.0
 
 
 def check_script(script, timeout: float) -> None:
@@ -89,6 +98,21 @@ def check_script(script, timeout: float) -> None:
             raise ValueError(f'joystick script: the silence at {r.time:g} s needs a '
                              f'velocity_timeout in (0, {after.time - r.time:g}) s, got '
                              f'{timeout:g} s')
+
+
+def due(script, elapsed: float, sent: tuple) -> tuple[int, float] | None:
+    """Return (step, velocity) of the request due at ``elapsed`` [s] into ``script``, or None.
+
+    ``sent`` is (step, elapsed) of the latest request sent, (-1, -inf) before any: a
+    step's velocity is due when its time comes, then every :data:`REPEAT` while held;
+    nothing in a silence or before the first step.
+    """
+    step = bisect.bisect_right([r.time for r in script], elapsed) - 1
+    if step < 0 or script[step].velocity is None:
+        return None
+    if step == sent[0] and elapsed - sent[1] < REPEAT - _REPEAT_SLACK:
+        return None
+    return step, float(script[step].velocity)
 
 
 @dataclass(frozen=True)
@@ -151,11 +175,13 @@ class Change:
         [s]; nan if none did before the next change.
     end : float
         End of the change: the first setpoint after the last one with a non-zero
-        acceleration before the next change [s] (``start`` if none accelerated).
+        acceleration before the next change [s] (``start`` if none accelerated,
+        ``until`` if it was still accelerating then).
     until : float
         End of the swing window: the next change's start, or the end of the record [s].
     swing : float
-        Max |theta_i| over every cable for ``end <= t <= until`` [rad].
+        Max |theta_i| over every cable for ``end <= t <= until`` [rad]; nan if the
+        change had not ended by ``until`` (a script not timed for the method).
 
     """
 
@@ -206,10 +232,10 @@ def changes(run: JoystickRun) -> list[Change]:
             end = start
         elif accelerating[-1] + 1 < len(inside):
             end = float(inside[accelerating[-1] + 1, 0])
-        else:
+        else:  # still changing when the next change began: no window to measure
             end = until
-        result.append(Change(label, velocity, start, latency, end, until,
-                             swing_after(run.t, run.theta, end, until - end)))
+        swing = swing_after(run.t, run.theta, end, until - end) if end < until else math.nan
+        result.append(Change(label, velocity, start, latency, end, until, swing))
     return result
 
 
@@ -222,3 +248,76 @@ def past_limit(run: JoystickRun, position: float) -> float:
     """Return how far ``position`` [m] lies past the limit ahead [m] (< 0: short of it)."""
     direction = 1.0 if run.script[-1].velocity > 0.0 else -1.0
     return direction * (position - limit_ahead(run))
+
+
+def simulate_joystick(plant, planner, cfg, script=SCRIPT, window: float = FINAL_WINDOW,
+                      check_period: float = VELOCITY_CHECK_PERIOD,
+                      rate: float = 1000.0) -> JoystickRun:
+    """Return the offline twin of a closed-loop joystick run: deterministic, no ROS.
+
+    The requests of :func:`due` go to a :class:`~shaped_cmd_ros.stream.Stream` on a
+    manual clock as the node hands them over (``Stream.velocity``), with
+    ``Stream.expire`` every ``check_period`` (the node's timer), and
+    the stream is sampled at ``rate`` (the plant's): those samples drive
+    :meth:`~shaped_cmd_ros.plant.drive.Plant.simulate`. The record ends ``window`` after
+    the last request's motion has come to rest.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant with its drive, at rest at ``cfg.initial_position``.
+    planner : Planner
+        The planner of ``cfg``.
+    cfg : ShaperConfig
+        The shaper's parameters: ``position_limits`` set, ``velocity_timeout`` that the
+        script's silences outlast.
+    script : tuple of Request
+        The joystick's steps.
+    window : float
+        Time simulated after the last motion has come to rest [s].
+    check_period : float
+        Period of the timeout check [s].
+    rate : float
+        Sample rate of the stream and of the record [Hz].
+
+    Raises
+    ------
+    ValueError
+        A script that cannot run, or no position_limits.
+    RuntimeError
+        If the last motion has not ended :data:`SIMULATE_LIMIT` after the script.
+
+    """
+    check_script(script, cfg.velocity_timeout)
+    if not cfg.position_limits:
+        raise ValueError('simulate_joystick: the shaper needs position_limits')
+    clock = [0.0]
+    stream = Stream(cfg.initial_position, lambda: clock[0], 1.0 / cfg.sample_rate)
+    check = max(1, round(check_period * rate))
+    sent, requests, rows, moved = (-1, -math.inf), [], [], None
+    last = script[-1].time
+    k = 0
+    while True:
+        t = clock[0] = k / rate  # from the step count: no sum of rounded steps
+        request = due(script, t, sent)
+        if request is not None:
+            stream.velocity(request[1], planner, cfg.position_limits)
+            sent = request[0], t
+            requests.append((t, request[1]))
+        if k % check == 0:
+            stream.expire(cfg.velocity_timeout)
+        sp, _ = stream.sample()
+        rows.append((t, sp.position, sp.velocity, sp.acceleration))
+        if t > last and sp.time_from_start > 0.0:
+            moved = t
+        elif moved is not None and t >= moved + window:
+            break
+        if t > last + window + SIMULATE_LIMIT:
+            raise RuntimeError(f"simulate_joystick: the last request's motion did not end "
+                               f'within {SIMULATE_LIMIT:g} s')
+        k += 1
+    setpoints = np.array(rows)
+    x, xdot, theta, _ = split_state(plant.pendulum, plant.simulate(*setpoints.T))
+    return JoystickRun(cfg.method, tuple(script), cfg.velocity_timeout,
+                       tuple(cfg.position_limits), np.array(requests), setpoints,
+                       setpoints[:, 0], x, xdot, theta, 0.0)

@@ -25,6 +25,9 @@ RETARGET_ATTEMPTS = 6
 #: a stall of its own thread and shifts the move's time base (see :meth:`Stream.sample`).
 #: Timer jitter on a busy machine stays well below (p99 about one period).
 STALL_PERIODS = 5
+#: Period of the node's check of ``velocity_timeout`` (:meth:`Stream.expire`) [s]: the
+#: stop is decided at most this late.
+VELOCITY_CHECK_PERIOD = 0.05
 #: The stream's guess of a retarget's computing time [s] until it has measured one (a PIC
 #: of several modes on a slow machine): the first change of a motion in progress switches
 #: twice this after it is asked for, later ones twice the measured time.

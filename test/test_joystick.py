@@ -5,19 +5,34 @@ angles zero but for spikes placed inside each swing window (they must count) and
 each change (they must not).
 """
 
+import dataclasses
+import math
+import os
+
+import installed
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from shaped_cmd_ros.config import PlantConfig, ShaperConfig, load_params_file
 from shaped_cmd_ros.joystick import (
+    LIMITS,
+    REPEAT,
     SCRIPT,
     TIMEOUT,
     JoystickRun,
     Request,
     changes,
     check_script,
+    due,
     limit_ahead,
     past_limit,
+    simulate_joystick,
 )
+from shaped_cmd_ros.planners import make_planner
+from shaped_cmd_ros.plant.drive import plant_from_config
+from shaped_cmd_ros.stream import FIRST_RETARGET_COST, LIMIT_TOLERANCE, VELOCITY_CHECK_PERIOD
 
 SCRIPT_3 = (Request(0.0, 0.1, 'go'), Request(1.0, None, 'quiet'), Request(2.0, 0.2, 'on'))
 TIMEOUT_S = 0.5
@@ -76,6 +91,17 @@ def test_changes_have_their_latency_end_window_and_swing():
         assert c.swing == angle  # the spike inside the window, not the larger ones outside
 
 
+def test_a_change_still_going_when_the_next_begins_has_no_swing():
+    run = synthetic()
+    # The second ramp (the timeout's stop, 1.47 to 1.8 s) now runs past the next request.
+    later = run.requests.copy()
+    later[later[:, 0] >= 2.0, 0] -= 0.4
+    script = run.script[:2] + (dataclasses.replace(run.script[2], time=1.6),)
+    got = changes(dataclasses.replace(run, script=script, requests=later))
+    assert got[1].end == got[1].until == pytest.approx(1.6, abs=1e-12)
+    assert math.isnan(got[1].swing) and not math.isnan(got[0].swing)
+
+
 def test_the_limit_ahead_is_that_of_the_last_request():
     ahead, behind = synthetic(0.2), synthetic(-0.2)
     assert limit_ahead(ahead) == 1.0 and limit_ahead(behind) == -1.0
@@ -103,3 +129,77 @@ def test_the_default_script_runs_with_the_default_timeout():
 def test_a_script_that_cannot_run_is_one_clear_error(script, timeout, words):
     with pytest.raises(ValueError, match=words.replace('(', r'\(').replace(')', r'\)')):
         check_script(script, timeout)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(1e-4, 0.2), min_size=1, max_size=300))
+def test_a_held_request_repeats_every_repeat_and_a_silence_sends_none(gaps):
+    script = (Request(0.0, 0.1, 'a'), Request(1.0, None, 'quiet'), Request(2.0, -0.1, 'b'))
+    sent, out, times = (-1, -math.inf), [], np.cumsum(gaps)
+    for elapsed in times:
+        request = due(script, float(elapsed), sent)
+        if request is not None:
+            sent = request[0], float(elapsed)
+            out.append((float(elapsed), *request))
+    for t, step, velocity in out:
+        assert not 1.0 <= t < 2.0  # the silence
+        assert velocity == script[step].velocity and script[step].time <= t
+    # A step is sent at the first call in it, then again whenever REPEAT has passed.
+    for step, r in enumerate(script):
+        end = script[step + 1].time if step + 1 < len(script) else math.inf
+        calls = times[(times >= r.time) & (times < end)]
+        got = [t for t, k, _ in out if k == step]
+        if r.velocity is None or not calls.size:
+            assert not got
+            continue
+        expected, last = [], -math.inf
+        for t in calls:
+            if t - last >= REPEAT - 1e-9:
+                expected.append(float(t))
+                last = t
+        assert got == expected
+
+
+QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
+#: The twin's bounds on the quintuple rig: the PIC's swing after every change (0.0009 to
+#: 0.011 deg measured: the nonlinearity of the swing during the changes, as offline for
+#: one move), and as a share of the ramp's (0.006 to 0.028 % measured).
+TWIN_SWING = 0.02  # [deg]
+TWIN_SHARE = 0.1  # [%]
+
+
+@pytest.fixture(scope='module')
+def twins():
+    values = load_params_file(QUINTUPLE, 'shaper')
+    cfg = ShaperConfig.from_values(values, any_method=True)
+    plant = plant_from_config(PlantConfig.from_values(load_params_file(QUINTUPLE, 'plant')))
+    runs = {}
+    for method in ('torb', 'pic'):
+        shaper = dataclasses.replace(cfg.for_method(method), position_limits=LIMITS)
+        runs[method] = simulate_joystick(plant, make_planner(shaper), shaper)
+    return cfg, runs
+
+
+def test_the_offline_twin_swings_a_fraction_of_the_ramp_and_stops_at_the_limit(twins):
+    cfg, runs = twins
+    ramp, pic = changes(runs['torb']), changes(runs['pic'])
+    assert [c.label for c in pic] == [r.label if r.velocity is not None else TIMEOUT
+                                      for r in SCRIPT]
+    for r, s in zip(ramp, pic, strict=True):
+        assert np.degrees(r.swing) > 1.0  # the ramp leaves the load swinging
+        assert np.degrees(s.swing) < TWIN_SWING
+        assert 100.0 * s.swing / r.swing < TWIN_SHARE
+    period = 1.0 / cfg.sample_rate
+    for method, run in runs.items():
+        for c in changes(run):
+            # A request switches the stream's lead after it: two sample periods, or for the
+            # first change of a motion in progress twice the first guess of the planning
+            # time; the timeout's stop first waits for the check. Plus one record step.
+            lead = max(2 * period, 2 * FIRST_RETARGET_COST) + 1e-3
+            wait = VELOCITY_CHECK_PERIOD if c.label == TIMEOUT else 0.0
+            assert 0.0 < c.latency <= wait + lead + 1e-9, (method, c)
+        # Never past the limit; at rest on it at the end.
+        assert np.max(past_limit(run, run.setpoints[:, 1])) <= LIMIT_TOLERANCE
+        assert np.max(past_limit(run, run.position)) <= LIMIT_TOLERANCE
+        assert run.setpoints[-1, 1] == pytest.approx(LIMITS[1], abs=LIMIT_TOLERANCE)
+        assert run.setpoints[-1, 2] == 0.0

@@ -132,7 +132,7 @@ def run(argv, args, methods: list[str] | None, cfg: ShaperConfig,
             print(f'  {method} ...', end=' ', flush=True)
             r = run_joystick(context, shaper, plant_cfg, planner, namespace=namespace,
                              stop=stop)
-            worst = max(c.swing for c in joystick.changes(r))
+            worst = np.nanmax([c.swing for c in joystick.changes(r)])
             print(f'largest swing after a change {np.degrees(worst):.4f} deg', flush=True)
             runs.append(r)
     print()
@@ -141,7 +141,9 @@ def run(argv, args, methods: list[str] | None, cfg: ShaperConfig,
         print('swing: max |theta_i| over every cable from the end of the change (the first '
               'setpoint after the last accelerating one) to the start of the next change; '
               'latency: from the request as sent (the timeout: the last request plus '
-              'velocity_timeout) to the first setpoint that differs from the state held')
+              'velocity_timeout) to the first setpoint that differs from the state held; '
+              '-: none (a swing: the change had not ended when the next one began, the '
+              'script being timed for changes of about 1.1 s)')
     for note in notes:
         print(f'note: {note}')
     left_out = sum(r.left_out for r in runs)

@@ -162,7 +162,7 @@ from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig
 from ..design import DesignError
 from ..move import Move, PlanningError
 from ..planners import make_planner
-from ..stream import GoalRejected, Setpoint, Stream, switch_time
+from ..stream import VELOCITY_CHECK_PERIOD, GoalRejected, Setpoint, Stream, switch_time
 from ..worker import DesignWorker
 from .params import TableNode, Topic, read_config, usage, validate_changes
 from .runner import run_node
@@ -196,8 +196,6 @@ STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 GOAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: Period of the check of ``velocity_timeout`` [s]: the stop starts at most this late.
-VELOCITY_CHECK_PERIOD = 0.05
 
 
 def _duration(seconds: float) -> Duration:
