@@ -95,8 +95,9 @@ def _parser() -> argparse.ArgumentParser:
                    'ramp: the swing after each change and the latency (the plant follows '
                    'the setpoint stream; --goal, --window and --input are not used)')
     j.add_argument('--limits', type=float, nargs=2, metavar=('MIN', 'MAX'), default=None,
-                   help='position_limits of the joystick run [m] (default: initial_position '
-                   f'{JOYSTICK_LIMITS[0]:+g}, {JOYSTICK_LIMITS[1]:+g})')
+                   help='position_limits of the joystick run [m] (default: the configured '
+                   f'ones, else initial_position {JOYSTICK_LIMITS[0]:+g}, '
+                   f'{JOYSTICK_LIMITS[1]:+g})')
     p.add_argument('--input', choices=INPUTS + ('both',), default='both',
                    help="what the plant follows: the setpoint stream, the joint_trajectory "
                    "sampled on its own clock, or both, one table each (default: %(default)s)")

@@ -10,7 +10,8 @@ One closed-loop run of fresh ``shaper`` and ``plant`` nodes per method
 (:data:`shaped_cmd_ros.joystick.SCRIPT`: start, speed up, reversal, release, restart, a
 silence that the ``velocity_timeout`` ends with a stop, and a request that cruises into
 the upper position limit, where the shaper stops by itself), with ``position_limits`` set
-for the run (``--limits``, by default ``initial_position`` -0.5 m and +1.6 m). ``torb`` is
+for the run (``--limits``, else the configuration's, else ``initial_position`` -0.5 m and
++1.6 m). ``torb`` is
 the unshaped reference: in velocity mode each change is a ramp at ``max_acceleration``
 (a reversal ramps through rest). The table gives, per change and method, the swing
 max |theta_i| over every cable from the end of the change to the start of the next one,
@@ -37,7 +38,9 @@ REFERENCE = 'torb'
 
 
 def limits_of(cfg: ShaperConfig, limits) -> tuple:
-    """Return the run's position_limits [m]: ``limits`` or the default around the start.
+    """Return the run's position_limits [m]: ``limits``, the configured, or the default.
+
+    The default lies around ``initial_position`` (:data:`~shaped_cmd_ros.joystick.LIMITS`).
 
     Raises
     ------
@@ -46,7 +49,7 @@ def limits_of(cfg: ShaperConfig, limits) -> tuple:
 
     """
     if limits is None:
-        limits = tuple(cfg.initial_position + d for d in joystick.LIMITS)
+        limits = cfg.position_limits or tuple(cfg.initial_position + d for d in joystick.LIMITS)
     low, high = limits
     if not (math.isfinite(low) and math.isfinite(high) and low < cfg.initial_position < high):
         raise ConfigError('--limits', f'expected MIN < initial_position '
