@@ -146,6 +146,13 @@ def run(argv) -> int:
         plant_values = {**plant_values, 'drive': args.drive}
     plant_cfg = PlantConfig.from_values(plant_values)
     methods = None if args.methods is None else _methods(args.methods)
+    if args.joystick and args.workflow:
+        raise ConfigError('--joystick', 'one of --joystick and --workflow, not both')
+    if args.joystick:  # no goal, window or input: the script and its limits instead
+        from .demo_joystick import run as run_joystick_demo
+        code = run_joystick_demo(argv, args, methods, cfg, plant_cfg)
+        print(f'demo took {time.monotonic() - began:.1f} s')
+        return code
     inputs = INPUTS if args.input == 'both' else (args.input,)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
     if not np.isfinite(goal) or not cfg.within_limits(goal):
@@ -154,13 +161,6 @@ def run(argv) -> int:
         raise ConfigError('--window', f'must be > 0 s, got {args.window:g}')
     if goal == cfg.initial_position:
         raise ConfigError('--goal', f'{goal:g} m is where the move starts: nothing to compare')
-    if args.joystick and args.workflow:
-        raise ConfigError('--joystick', 'one of --joystick and --workflow, not both')
-    if args.joystick:
-        from .demo_joystick import run as run_joystick_demo
-        code = run_joystick_demo(argv, args, methods, cfg, plant_cfg)
-        print(f'demo took {time.monotonic() - began:.1f} s')
-        return code
     if args.workflow:
         from .demo_workflow import run as run_workflow_demo
         code = run_workflow_demo(argv, args, cfg, plant_cfg, goal)
