@@ -32,6 +32,26 @@ from ..move import Cruise, Move
 SPEED_RTOL = 1e-13
 
 
+class VelocityChanges:
+    """The assist's ``stop`` and ``change_velocity`` of a planner, from its own parts.
+
+    A planner that inherits them supplies :meth:`switch_time` (when a change may start:
+    that is where the methods differ) and :meth:`velocity_change` (the change itself).
+    """
+
+    def stop(self, move: Move, t: float) -> Move:
+        """Return ``move`` brought to rest by one velocity change from its switch after t."""
+        return self.change_velocity(move, t, 0.0)
+
+    def change_velocity(self, move: Move, t: float, velocity: float,
+                        limits: tuple = ()) -> Move:
+        """Return ``move`` changed to ``velocity`` [m/s] from its switch after t [s].
+
+        See :func:`change_velocity`.
+        """
+        return change_velocity(self, move, t, velocity, limits)
+
+
 def change_velocity(planner, move: Move, t: float, velocity: float, limits: tuple = ()) -> Move:
     """Return ``move`` continued by a change to ``velocity`` [m/s] from its switch after t.
 

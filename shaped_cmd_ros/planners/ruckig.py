@@ -21,7 +21,7 @@ class RuckigError(ValueError):
 
 
 @dataclass(frozen=True)
-class RuckigPlanner:
+class RuckigPlanner(assist.VelocityChanges):
     """Time-optimal moves within velocity, acceleration and (optionally) jerk limits.
 
     Attributes
@@ -89,20 +89,11 @@ class RuckigPlanner:
         """Replan from the state at t, acceleration included: no jump in p, v or a."""
         return Move.of(move.position, move.velocity, self._from(move, t, goal), goal)
 
-    def stop(self, move: Move, t: float) -> Move:
-        """Brake to rest from the state at t as fast as the limits allow (anywhere)."""
-        return self.change_velocity(move, t, 0.0)
-
-    def change_velocity(self, move: Move, t: float, velocity: float,
-                        limits: tuple = ()) -> Move:
-        """Return ``move`` changed to ``velocity`` [m/s] from t on: Ruckig replans at once.
-
-        See :func:`.assist.change_velocity`.
-        """
-        return assist.change_velocity(self, move, t, velocity, limits)
-
     def switch_time(self, move: Move, t: float) -> float:
-        """Return t: Ruckig starts from any state, acceleration included."""
+        """Return t: Ruckig starts from any state, acceleration included.
+
+        So a stop brakes to rest from the state at t as fast as the limits allow.
+        """
         return max(t, 0.0)
 
     def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:

@@ -19,7 +19,7 @@ from . import assist
 
 
 @dataclass(frozen=True)
-class ShapedPlanner:
+class ShapedPlanner(assist.VelocityChanges):
     """Plans PIC/WIC moves: shaped velocity changes joined by cruise segments.
 
     Every segment starts with the design modes at rest and leaves them at rest (zero
@@ -108,25 +108,13 @@ class ShapedPlanner:
         tail = self.plan(p, goal, v)
         return Move.of(move.position, move.velocity, kept + tail.segments, goal)
 
-    def stop(self, move: Move, t: float) -> Move:
-        """Return ``move`` with one shaped stop from the first time >= t the modes rest.
-
-        At most the segment in progress and one segment of tau later the machine is at
-        rest, the modes too.
-        """
-        return self.change_velocity(move, t, 0.0)
-
-    def change_velocity(self, move: Move, t: float, velocity: float,
-                        limits: tuple = ()) -> Move:
-        """Return ``move`` changed to ``velocity`` [m/s] once the modes rest after t [s].
-
-        See :func:`.assist.change_velocity`; a request during a shaped segment waits
-        for its end (a segment replaced mid-way would leave residual vibration).
-        """
-        return assist.change_velocity(self, move, t, velocity, limits)
-
     def switch_time(self, move: Move, t: float) -> float:
-        """Return the first time >= t [s] at which the modes are at rest (next_switch)."""
+        """Return the first time >= t [s] at which the modes are at rest (next_switch).
+
+        A request or stop during a shaped segment waits for its end (a segment replaced
+        mid-way would leave residual vibration): a stop is at rest, the modes too, at
+        most the segment in progress and one segment of tau later.
+        """
         return move.next_switch(t)
 
     def velocity_change(self, velocity: float, acceleration: float, target: float) -> tuple:

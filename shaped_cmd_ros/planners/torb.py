@@ -16,7 +16,7 @@ from .base import next_rest, retarget_at_rest
 
 
 @dataclass(frozen=True)
-class TorbPlanner:
+class TorbPlanner(assist.VelocityChanges):
     """Rest-to-rest TORB moves, optionally convolved with an impulse shaper.
 
     Attributes
@@ -70,21 +70,6 @@ class TorbPlanner:
         """Queue ``goal`` until the move has ended (see :func:`.base.retarget_at_rest`)."""
         return retarget_at_rest(self, move, t, goal)
 
-    def stop(self, move: Move, t: float) -> Move:
-        """Let the rest-to-rest motion in progress end; drop a queued goal.
-
-        A cruise of the operator assist gets the shaped stop of :meth:`velocity_change`.
-        """
-        return self.change_velocity(move, t, 0.0)
-
-    def change_velocity(self, move: Move, t: float, velocity: float,
-                        limits: tuple = ()) -> Move:
-        """Return ``move`` changed to ``velocity`` [m/s] from :meth:`switch_time` of t on.
-
-        See :func:`.assist.change_velocity`.
-        """
-        return assist.change_velocity(self, move, t, velocity, limits)
-
     def switch_time(self, move: Move, t: float) -> float:
         """Return the first time >= t [s] at which the modes are at rest.
 
@@ -95,6 +80,8 @@ class TorbPlanner:
         the next zero acceleration: a staircase pauses at zero while delayed copies of
         its ramps are still to come, the modes not at rest. Nor a rest within a change:
         from rest its first steps are slow enough to pass for one with a small request.
+        So a stop lets the rest-to-rest motion in progress end (a queued goal dropped),
+        and a cruise of the assist gets the shaped stop of :meth:`velocity_change`.
         """
         i = move.segment_at(t)
         segments = move.segments
