@@ -136,7 +136,11 @@ PLANT_PARAMS = (
           'viscous damping at each joint, or one for all [N m s/rad]', read_only=True),
     Param('rate', 'double', 1000.0, 'integration and publishing rate [Hz]', 1.0, 1e5,
           read_only=True),
-    Param('initial_position', 'double', 0.0, 'trolley position at start-up [m]',
+    Param('axes', 'int', 1, 'trolley axes: 1 (x), 2 (an x-y trolley, one planar pendulum '
+          'per axis)', 1, 2, read_only=True),
+    Param('initial_position', 'double', 0.0, 'trolley position at start-up [m] (x with axes 2)',
+          read_only=True),
+    Param('initial_position_y', 'double', 0.0, 'trolley y position at start-up [m], axes 2',
           read_only=True),
     Param('drive', 'string', 'ideal', 'trolley drive: ' + ', '.join(DRIVES), read_only=True),
     Param('trolley_mass', 'double', 0.0, 'trolley mass [kg], required with drive servo',
@@ -487,7 +491,9 @@ class PlantConfig:
     gravity: float = 9.81
     joint_damping: tuple = (0.0,)
     rate: float = 1000.0
+    axes: int = 1
     initial_position: float = 0.0
+    initial_position_y: float = 0.0
     drive: str = 'ideal'
     trolley_mass: float = 0.0
     drive_bandwidth: float = 0.0
@@ -518,7 +524,15 @@ class PlantConfig:
             raise ConfigError('drive_damping', 'must be > 0')
         if cfg.input not in INPUTS:
             raise ConfigError('input', f"expected one of {', '.join(INPUTS)}, got {cfg.input!r}")
+        if cfg.axes == 1 and cfg.initial_position_y != 0.0:
+            raise ConfigError('initial_position_y', f'{cfg.initial_position_y!r} m needs axes 2 '
+                              '(an x-y trolley); with axes 1 leave it at 0.0')
         return cfg
+
+    @property
+    def initial_positions(self) -> tuple:
+        """Return the trolley's start-up position on each axis [m]: (x,) or (x, y)."""
+        return (self.initial_position, self.initial_position_y)[:self.axes]
 
 
 #: ROS options that take a value and that the offline tools pass on or ignore.

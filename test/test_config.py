@@ -34,13 +34,14 @@ def test_defaults_follow_the_interface():
         for m in METHODS)
     assert [p.name for p in SHAPER_PARAMS][:3] == ['sample_rate', 'method', 'natural_frequencies']
     assert {p.name for p in PLANT_PARAMS} == {
-        'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'initial_position', 'drive',
-        'trolley_mass', 'drive_bandwidth', 'drive_damping', 'drive_feedforward', 'max_force',
-        'input'}
+        'masses', 'lengths', 'gravity', 'joint_damping', 'rate', 'axes', 'initial_position',
+        'initial_position_y', 'drive', 'trolley_mass', 'drive_bandwidth', 'drive_damping',
+        'drive_feedforward', 'max_force', 'input'}
     plant = PlantConfig.from_values({'masses': [1.0], 'lengths': [1.0]})
     assert (plant.drive, plant.trolley_mass, plant.drive_bandwidth) == ('ideal', 0.0, 0.0)
     assert (plant.drive_damping, plant.drive_feedforward, plant.max_force) == (0.7, True, 0.0)
     assert plant.input == 'setpoint'
+    assert (plant.axes, plant.initial_position_y, plant.initial_positions) == (1, 0.0, (0.0,))
 
 
 def test_integers_are_accepted_for_doubles():
@@ -115,11 +116,25 @@ def test_bad_shaper_values_name_the_parameter(change, name, words):
      'drive_damping'),
     ({'max_force': -1.0}, 'max_force'), ({'drive_feedforward': 1}, 'drive_feedforward'),
     ({'input': 'setpoints'}, 'input'), ({'input': 1.0}, 'input'),
+    ({'axes': 3}, 'axes'), ({'axes': 0}, 'axes'), ({'axes': 2.0}, 'axes'),
+    ({'initial_position_y': 0.5}, 'initial_position_y'),
 ])
 def test_bad_plant_values(change, name):
     with pytest.raises(ConfigError) as info:
         PlantConfig.from_values({'masses': [1.0, 2.0], 'lengths': [1.0, 1.0], **change})
     assert info.value.name == name
+
+
+def test_two_axes_and_their_errors():
+    base = {'masses': [1.0], 'lengths': [1.0]}
+    cfg = PlantConfig.from_values({**base, 'axes': 2, 'initial_position': 0.25,
+                                   'initial_position_y': -0.5})
+    assert (cfg.axes, cfg.initial_positions) == (2, (0.25, -0.5))
+    with pytest.raises(ConfigError, match=r"^parameter 'axes': must be in \[1, 2\], got 3$"):
+        PlantConfig.from_values({**base, 'axes': 3})
+    with pytest.raises(ConfigError, match="^parameter 'initial_position_y': 0.5 m needs axes "
+                       r'2 \(an x-y trolley\); with axes 1 leave it at 0.0$'):
+        PlantConfig.from_values({**base, 'initial_position_y': 0.5})
 
 
 def test_params_file_sections_and_overrides(tmp_path):

@@ -1,9 +1,21 @@
 """``plant_node``: the simulated plant, a nonlinear multiple pendulum under a trolley.
 
-The node only translates: parameters into a :class:`~shaped_cmd_ros.plant.drive.Plant`
-(the pendulum and its trolley drive, ``drive: ideal`` or ``servo``), ``setpoint`` messages
-into its reference, and the integrated state into ``joint_states``. The numerics are
-:meth:`~shaped_cmd_ros.plant.drive.Plant.step`.
+The node only translates: parameters into a :class:`~shaped_cmd_ros.plant.xy.Gantry`
+(the pendulum and its trolley drive, ``drive: ideal`` or ``servo``, on each axis),
+``setpoint`` messages into its references, and the integrated states into
+``joint_states``. The numerics are :meth:`~shaped_cmd_ros.plant.drive.Plant.step`.
+
+Axes
+    ``axes: 1`` (the default): a trolley on x, the planar pendulum (Eq. 22). ``axes: 2``:
+    an x-y trolley, simulated as two planar pendulums, the swing phi in the x-z plane
+    driven by the x axis and the swing psi in the y-z plane driven by y: exact to first
+    order in the angles (the spherical pendulum's coupling terms are of third order, see
+    :mod:`shaped_cmd_ros.plant.xy`, tested there by a numerical linearisation). Both axes
+    have the same pendulum and the same drive parameters (``drive``, ``trolley_mass``,
+    ``drive_bandwidth`` ...); a real gantry's bridge and trolley differ in mass and servo,
+    which this plant does not model. Each axis is stepped with its own reference; the
+    timing, the extrapolation, the timeout and the trajectory sampling below are one code
+    for any number of axes, and with one axis the node is the one-axis plant exactly.
 
 Timing
     The plant advances by monotonic time (``time.monotonic``, or the clock given to the
@@ -20,7 +32,8 @@ Timing
 
 Input ``setpoint`` (the default)
     Every step takes the latest setpoint received before the step is integrated
-    (``positions[0]``, ``velocities[0]``, ``accelerations[0]``), extrapolated at its own
+    (``positions[0]``, ``velocities[0]``, ``accelerations[0]``; with ``axes: 2`` entries
+    0 and 1, [x, y], each axis extrapolated on its own), extrapolated at its own
     acceleration from its own time to the start of the step (no interpolation, so no
     added delay), and holds that acceleration over the step. A setpoint's own time is
     the start of its move on the node's clock plus its ``time_from_start``; the start is
@@ -32,18 +45,22 @@ Input ``setpoint`` (the default)
     drive's loop pulls it there. Either way the trolley ends every move at the goal, also
     after stalls or lost setpoints (the swing only sees the acceleration, see
     :mod:`~shaped_cmd_ros.plant.drive`). Setpoints with a NaN, an infinite or a missing
-    value are ignored (warning at most once a second). From the first step that starts
+    value (with ``axes: 2``: fewer than two entries in a field) are ignored (warning at
+    most once a second). From the first step that starts
     :data:`SETPOINT_TIMEOUT` after the last valid setpoint the reference's acceleration is
     zero, so it coasts at the velocity it had then: one warning, and one info when
     setpoints resume. Before the first setpoint the reference is at rest at
-    ``initial_position``. The subscription is best effort, keep last 1: only the newest
-    setpoint counts, so no retransmission may hold it back behind a lost one.
+    ``initial_position`` (and ``initial_position_y``). The subscription is best effort,
+    keep last 1: only the newest setpoint counts, so no retransmission may hold it back
+    behind a lost one.
 
 Input ``trajectory``
     The plant follows the latest ``joint_trajectory`` (trajectory_msgs/JointTrajectory,
     one joint whatever its name, every point with a finite position, velocity and
-    acceleration, strictly increasing ``time_from_start``), sampled on the plant's own
-    clock: the reference at the start of every step is the trajectory's quintic spline
+    acceleration, strictly increasing ``time_from_start``; with ``axes: 2`` two joints,
+    the first x and the second y whatever their names, two entries in each field of
+    every point), sampled on the plant's own clock: the reference of each axis at the
+    start of every step is the trajectory's quintic spline of that joint
     (:func:`shaped_cmd_ros.trajectory.quintic_sample`, the interpolation of ros2_control's
     joint_trajectory_controller) at the step's own time, ``header.stamp`` being the
     trajectory's start on the node's ROS clock (0: its arrival), so no delivery delay or
@@ -58,6 +75,10 @@ Published state
     ``joint_states`` after every step, so at ``rate`` on average and as a complete record
     even when a late callback catches up several steps at once: name ``trolley``,
     ``theta_1`` ... ``theta_N`` (top to bottom), position [m, rad], velocity [m/s, rad/s].
+    With ``axes: 2``: ``trolley_x``, ``trolley_y``, ``theta_x_1`` ... ``theta_x_N`` (cable
+    k's swing in the x-z plane, positive towards +x), ``theta_y_1`` ... ``theta_y_N``
+    (in the y-z plane, positive towards +y), top to bottom
+    (:func:`shaped_cmd_ros.plant.xy.joint_names`).
     ``header.stamp`` is the node-clock time that the state simulates (the end of its step,
     on the grid of 1 / ``rate`` from the first callback), not the time of publication.
     The names stay ``trolley``, ``theta_1`` ...: the shaper's ``joint_name`` names the
@@ -103,7 +124,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .. import health
 from ..config import PLANT_PARAMS, PlantConfig
 from ..plant.drive import Reference, plant_from_config
-from ..plant.pendulum import make_state
+from ..plant.xy import Gantry
 from ..trajectory import quintic_sample
 from .params import TableNode, Topic, read_config, usage
 from .runner import run_node
@@ -112,11 +133,13 @@ NODE_NAME = 'plant'
 SUMMARY = 'The simulated plant: a nonlinear multiple pendulum hanging from a trolley.'
 TOPICS = (
     Topic('setpoint', 'trajectory_msgs/msg/JointTrajectoryPoint', 'subscribed',
-          'input setpoint: p, v, a at their own time (a = 0 after a timeout)'),
+          'input setpoint: p, v, a ([x, y] with axes 2) at their own time (a = 0 after a '
+          'timeout)'),
     Topic('joint_trajectory', 'trajectory_msgs/msg/JointTrajectory', 'subscribed',
           'input trajectory: the latest, sampled on the plant clock'),
     Topic('joint_states', 'sensor_msgs/msg/JointState', 'published',
-          'trolley [m], theta_1..N [rad], velocities, after every step at rate'),
+          'trolley [m], theta_1..N [rad] (axes 2: trolley_x, trolley_y, theta_x_1..N, '
+          'theta_y_1..N), velocities, after every step at rate'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'published',
           'real-time factor, steps dropped, stalls; OK/WARN, 1 Hz'),
 )
@@ -147,38 +170,45 @@ DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 class Trajectory:
     """A validated joint_trajectory: its start [ns] on the integration clock and points.
 
+    One joint per axis (x, then y); ``p``, ``v`` and ``a`` are (K, axes).
+
     Raises
     ------
     ValueError
-        Not one joint, no point, a missing or non-finite value, or point times that do
-        not increase.
+        Not one joint per axis, no point, a missing or non-finite value, or point times
+        that do not increase.
 
     """
 
-    def __init__(self, msg: JointTrajectory, start: int):
-        if len(msg.joint_names) != 1:
-            raise ValueError(f'expected one joint, got {list(msg.joint_names)}')
+    def __init__(self, msg: JointTrajectory, start: int, axes: int = 1):
+        if len(msg.joint_names) != axes:
+            raise ValueError(f"expected {('one joint', 'two joints (x, y)')[axes - 1]}, got "
+                             f'{list(msg.joint_names)}')
         if not msg.points:
             raise ValueError('no points')
         try:
-            values = np.array([(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec,
-                                p.positions[0], p.velocities[0], p.accelerations[0])
-                               for p in msg.points])
+            values = np.array([[p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec]
+                               + [x[i] for x in (p.positions, p.velocities, p.accelerations)
+                                  for i in range(axes)] for p in msg.points])
         except IndexError:
-            raise ValueError('a point without position, velocity or acceleration') from None
+            raise ValueError('a point without position, velocity or acceleration'
+                             + ('' if axes == 1 else ' of each joint')) from None
         if not np.all(np.isfinite(values)):
             raise ValueError('a value that is not finite')
         if np.any(np.diff(values[:, 0]) <= 0.0):
             raise ValueError('time_from_start does not increase')
         self.start = start
-        self.t, self.p, self.v, self.a = values.T
+        self.t = values[:, 0]
+        self.p, self.v, self.a = np.split(values[:, 1:], 3, axis=1)
         self.duration = float(self.t[-1])
 
-    def references(self, times) -> list[Reference]:
-        """Return the spline's reference at integration-clock times [ns]."""
+    def references(self, times) -> list[tuple[Reference, ...]]:
+        """Return the splines' references (one per axis) at integration-clock times [ns]."""
         t = (np.asarray(times, dtype=np.int64) - self.start) * 1e-9
-        return [Reference(*x) for x in zip(*(a.tolist() for a in quintic_sample(
-            self.t, self.p, self.v, self.a, t)), strict=True)]
+        samples = np.array([quintic_sample(self.t, self.p[:, i], self.v[:, i], self.a[:, i], t)
+                            for i in range(self.p.shape[1])])  # (axes, 3, len(t))
+        return [tuple(Reference(*r) for r in step)
+                for step in np.moveaxis(samples, -1, 0).tolist()]
 
 
 class PlantNode(TableNode):
@@ -220,14 +250,17 @@ class PlantNode(TableNode):
         self._monotonic = clock
         cfg = read_config(self, PLANT_PARAMS, PlantConfig)
         self.input = cfg.input
+        self.axes = cfg.axes
         self.plant = plant_from_config(cfg)
+        self.gantry = Gantry(self.plant, cfg.axes)
         self.pendulum = self.plant.pendulum
         self.rate = cfg.rate
         self._dt = 1.0 / cfg.rate
         self._max_steps = max(1, int(MAX_CATCH_UP * cfg.rate))
-        self._state = make_state(self.pendulum, u=cfg.initial_position)
-        # The reference: the latest setpoint and the clock time [ns] it holds for.
-        self._setpoint = Reference(cfg.initial_position, 0.0, 0.0)
+        self._states = self.gantry.rest(cfg.initial_positions)
+        # The reference of each axis: the latest setpoint and the clock time [ns] it holds
+        # for (one time for all axes: one message carries them).
+        self._setpoint = tuple(Reference(u, 0.0, 0.0) for u in cfg.initial_positions)
         self._setpoint_time = 0
         self._move_start = 0  # clock time of the current move's start [ns]
         self._time_from_start = 0  # of the latest setpoint [ns]
@@ -241,11 +274,6 @@ class PlantNode(TableNode):
         self.trajectories = 0
         self._trajectory = None  # the latest valid Trajectory
         self._stall_log = health.Throttle(STALL_REPORT_PERIOD)
-        n = self.pendulum.n
-        self._names = ['trolley'] + [f'theta_{i}' for i in range(1, n + 1)]
-        # The state is [u, u', theta_1..N, theta_1'..N']; the message lists u first.
-        self._positions = [0] + list(range(2, 2 + n))
-        self._velocities = [1] + list(range(2 + n, 2 + 2 * n))
         # Deep enough for a whole catch-up burst, so no subscriber loses a step of it.
         self._publisher = self.publisher(JointState, 'joint_states', QoSProfile(
             depth=max(10, 2 * self._max_steps), reliability=ReliabilityPolicy.RELIABLE))
@@ -269,18 +297,26 @@ class PlantNode(TableNode):
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics, clock=steady)
         follows = ('follows joint_trajectory on its own clock' if self.input == 'trajectory'
                    else f'setpoints extrapolated, coasting after {SETPOINT_TIMEOUT:g} s without')
+        where = (f'trolley at {cfg.initial_position:g} m' if self.axes == 1 else
+                 'x-y trolley at ({:g}, {:g}) m, a planar pendulum on each axis (exact to '
+                 'first order), the same drive on both'.format(*cfg.initial_positions))
         self.get_logger().info(
-            f'{n}-pendulum plant at {cfg.rate:g} Hz, trolley at {cfg.initial_position:g} m; '
+            f'{self.pendulum.n}-pendulum plant at {cfg.rate:g} Hz, {where}; '
             f'{self.plant.drive.describe(self.pendulum)}; {follows}'
             + (' (simulated time)' if self._sim else ''))
 
     @property
     def state(self):
-        """Return a copy of the state ``[u, u', theta_1..N, theta_1'..N']``.
+        """Return a copy of the x axis's state ``[u, u', theta_1..N, theta_1'..N']``.
 
-        In [m, m/s, rad, rad/s].
+        In [m, m/s, rad, rad/s]; the only axis with ``axes: 1``.
         """
-        return self._state.copy()
+        return self._states[0].copy()
+
+    @property
+    def states(self):
+        """Return a copy of the states, (axes, 2 + 2N): one planar state per axis (x, y)."""
+        return self._states.copy()
 
     @property
     def receiving(self) -> bool:
@@ -299,32 +335,35 @@ class PlantNode(TableNode):
         # read now, as the sender read its own when it stamped the message.
         start = now if stamp == 0 else stamp - (self.get_clock().now().nanoseconds - now)
         try:
-            self._trajectory = Trajectory(msg, start)
+            self._trajectory = Trajectory(msg, start, self.axes)
         except ValueError as exc:
             self._ignored += 1
             self.get_logger().warning(f'ignoring trajectory: {exc} ({self._ignored} ignored '
                                       'so far)', throttle_duration_sec=WARN_PERIOD)
             return
         self.trajectories += 1
-        self.debug('trajectory %d taken: %d points, %.6f s, to %r m, starting %.6f s from now',
+        self.debug('trajectory %d taken: %d points, %.6f s, to %s m, starting %.6f s from now',
                    self.trajectories, len(msg.points), self._trajectory.duration,
-                   self._trajectory.p[-1], (start - now) * 1e-9)
+                   ', '.join(map(repr, self._trajectory.p[-1].tolist())), (start - now) * 1e-9)
 
     def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
-        reason = None
+        reason, axes = None, self.axes
         for name in ('positions', 'velocities', 'accelerations'):
-            values = getattr(msg, name)
+            values = getattr(msg, name)[:axes]
+            bad = [x for x in values if not math.isfinite(x)]
             if not len(values):
                 reason = f'no {name}'
-            elif not math.isfinite(values[0]):
-                reason = f'{name} {values[0]}'
+            elif len(values) < axes:
+                reason = f'{name} {list(values)}, expected [x, y]'
+            elif bad:
+                reason = f'{name} {bad[0]}'
             if reason:
                 self._ignored += 1
                 self.get_logger().warning(f'ignoring setpoint with {reason} ({self._ignored} '
                                           'ignored so far)', throttle_duration_sec=WARN_PERIOD)
                 return
-        self._setpoint = Reference(float(msg.positions[0]), float(msg.velocities[0]),
-                                   float(msg.accelerations[0]))
+        self._setpoint = tuple(Reference(float(p), float(v), float(a)) for p, v, a in zip(
+            msg.positions[:axes], msg.velocities[:axes], msg.accelerations[:axes], strict=True))
         self._last_setpoint = self._now()
         since = msg.time_from_start.sec * 10 ** 9 + msg.time_from_start.nanosec
         start = self._last_setpoint - since
@@ -373,13 +412,14 @@ class PlantNode(TableNode):
                 self._timed_out = True
                 # Coast from the moment of the timeout at the velocity reached by then.
                 timeout = round(SETPOINT_TIMEOUT * 1e9)
-                self._setpoint = self._setpoint.advanced(timeout * 1e-9)._replace(
-                    acceleration=0.0)
+                self._setpoint = tuple(r.advanced(timeout * 1e-9)._replace(acceleration=0.0)
+                                       for r in self._setpoint)
                 self._setpoint_time += timeout
                 self.get_logger().warning(f'no setpoint for {SETPOINT_TIMEOUT:g} s: trolley '
                                           'acceleration set to 0 until setpoints resume')
-            reference = self._setpoint.advanced((start - self._setpoint_time) * 1e-9)
-            self._state = self.plant.step(self._state, reference, self._dt)
+            since = (start - self._setpoint_time) * 1e-9
+            self._states = self.gantry.step(self._states, [r.advanced(since)
+                                                           for r in self._setpoint], self._dt)
             self.steps += 1
             self._publish(self._anchor + self._origin + self._step_ns(self.steps))
 
@@ -389,8 +429,8 @@ class PlantNode(TableNode):
             references = [self._setpoint] * due
         else:
             references = self._trajectory.references(starts)
-        for reference in references:
-            self._state = self.plant.step(self._state, reference, self._dt)
+        for step in references:
+            self._states = self.gantry.step(self._states, step, self._dt)
             self.steps += 1
             self._publish(self._anchor + self._origin + self._step_ns(self.steps))
 
@@ -449,9 +489,8 @@ class PlantNode(TableNode):
     def _publish(self, stamp: int) -> None:
         msg = JointState()
         msg.header.stamp = Time(nanoseconds=stamp, clock_type=self._clock_type).to_msg()
-        msg.name = self._names
-        msg.position = self._state[self._positions].tolist()
-        msg.velocity = self._state[self._velocities].tolist()
+        msg.name = self.gantry.names
+        msg.position, msg.velocity = self.gantry.joint_state(self._states)
         self._publisher.publish(msg)
 
 
