@@ -14,3 +14,15 @@
     max_velocity: [0.3, 0.25]
     initial_position: [0.0, 0.0]
     joint_names: [trolley_x, trolley_y]
+# The simulated plant: the same five-pendulum load (quintuple_pendulum.yaml) under an x-y
+# trolley, a planar pendulum per axis (exact to first order), the same drive on both axes.
+/**/plant:
+  ros__parameters:
+    masses: [0.21, 0.11, 0.21, 0.11, 0.11]
+    lengths: [0.15, 0.15, 0.10, 0.10, 0.10]
+    gravity: 9.81
+    joint_damping: [0.0]
+    rate: 1000.0
+    axes: 2
+    initial_position: 0.0
+    initial_position_y: 0.0

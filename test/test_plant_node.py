@@ -19,13 +19,17 @@ from rcl_interfaces.msg import Log
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from shaped_cmd_ros.config import PlantConfig, parse_ros_args
-from shaped_cmd_ros.nodes.plant import MAX_CATCH_UP, SETPOINT_TIMEOUT, PlantNode
+from shaped_cmd_ros.config import PlantConfig, ShaperConfig, load_params_file, parse_ros_args
+from shaped_cmd_ros.nodes.plant import MAX_CATCH_UP, SETPOINT_TIMEOUT, PlantNode, Trajectory
+from shaped_cmd_ros.planners.xy import build
+from shaped_cmd_ros.plant.drive import Reference, plant_from_config
 from shaped_cmd_ros.plant.pendulum import Pendulum, make_state, simulate, split_state
+from shaped_cmd_ros.plant.xy import simulate_xy
+from shaped_cmd_ros.trajectory import points
 
 pytestmark = pytest.mark.ros  # the nodes, the middleware and the install
 
@@ -35,6 +39,8 @@ RATE = PLANT_VALUES['rate']
 DT = 1.0 / RATE
 # Every message is one step, so the queues hold a few stalls' worth of them.
 DEEP = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class Driver(Node):
@@ -46,6 +52,7 @@ class Driver(Node):
         self.logs = []
         self.setpoint = None  # (p, v, a) published every 5 ms while not None
         self._pub = self.create_publisher(JointTrajectoryPoint, 'setpoint', DEEP)
+        self.trajectory = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
         self.create_subscription(JointState, 'joint_states', self.states.append, DEEP)
         self.create_subscription(Log, '/rosout', self._on_log, DEEP)
         self.create_timer(0.005, self._tick)
@@ -61,10 +68,11 @@ class Driver(Node):
     def publish(self, position, velocity, acceleration, empty=None, since=0):
         """Publish one setpoint [m, m/s, m/s^2] (without the field named by empty).
 
-        ``since`` is its time_from_start [ns].
+        A value or a list of them (one per axis); ``since`` is its time_from_start [ns].
         """
-        fields = {'positions': [position], 'velocities': [velocity],
-                  'accelerations': [acceleration],
+        fields = {'positions': np.atleast_1d(position).tolist(),
+                  'velocities': np.atleast_1d(velocity).tolist(),
+                  'accelerations': np.atleast_1d(acceleration).tolist(),
                   'time_from_start': Duration(sec=since // 10 ** 9, nanosec=since % 10 ** 9)}
         if empty:
             fields[empty] = []
@@ -388,6 +396,8 @@ def write_params(tmp_path, **plant):
     ({'joint_damping': [0.1, 0.2]}, 'joint_damping'),
     ({'gravty': 9.81}, "'gravty': unknown parameter"),  # a typo is no default
     ({'masses': []}, "'masses': at least one mass"),  # rcl: [] has no type
+    ({'axes': 3}, "parameter 'axes': must be in [1, 2], got 3"),
+    ({'initial_position_y': 0.5}, "parameter 'initial_position_y': 0.5 m needs axes 2"),
 ])
 def test_bad_parameters_give_one_error_line_and_exit_code_2(tmp_path, plant, name):
     proc = subprocess.run(
@@ -427,3 +437,228 @@ def test_signals_end_the_node_cleanly(sig):
         proc.kill()
     assert proc.returncode == 0, err
     assert 'Traceback' not in err
+
+
+# -- two axes (axes: 2, an x-y trolley) ---------------------------------------------------
+
+XY = dict(axes=2, initial_position_y=0.1)
+NAMES_XY = (['trolley_x', 'trolley_y'] + [f'theta_x_{i}' for i in range(1, 6)]
+            + [f'theta_y_{i}' for i in range(1, 6)])
+SHAPER = ShaperConfig.from_values(load_params_file(QUINTUPLE, 'shaper'))
+#: Length [s] of the short interval that closes each held step of the offline input.
+EPS = 1e-9
+
+
+def xy_move(goal):
+    """Return the straight PIC move from rest at (0, 0.1) to goal, the rig's modes on x, y."""
+    return build(SHAPER, SHAPER).plan((0.0, 0.1), goal)
+
+
+def stream_xy(plant, driver, spin, clock, move, steps, every=2):
+    """Stream the move's setpoints [x, y], one every ``every`` steps, on the frozen clock.
+
+    Each setpoint is sampled at the start of the step it arrives at, with the
+    time_from_start of its sample (plus 1 ms, as a stream's), so it holds from there.
+
+    Returns
+    -------
+    list of tuple
+        The reference (x, y) of each step at its start: the latest setpoint extrapolated.
+
+    """
+    references = []
+    for k in range(steps):
+        if k % every == 0:
+            sample = [r[0] for r in move.sample(np.array([k * DT]))]
+            driver.publish(*sample, since=round(k * DT * 1e9) + 10 ** 6)
+            spin(until=lambda n=plant.setpoints: plant.setpoints > n)
+            held = [Reference(*axis) for axis in zip(*sample, strict=True)]
+        references.append(tuple(r.advanced((k % every) * DT) for r in held))
+        clock.now += DT
+        spin(until=lambda n=plant.steps: plant.steps > n)
+    spin(until=lambda: len(driver.states) >= plant.steps)
+    return references
+
+
+def held_grid(references):
+    """Return (t, p, v, a) of the references, each (2K + 1, axes), as held over each step.
+
+    At the start of step k its reference, EPS before its end the same extrapolated, so
+    the offline models' piecewise-linear input holds it over the step (the node holds
+    the acceleration of the step's start).
+    """
+    k = len(references)
+    t = np.repeat(np.arange(k + 1) * DT, 2)[1:-1] - np.tile([0.0, EPS], k)
+    t = np.append(t, k * DT)
+    rows = [r.advanced(dt) for step in references for dt in (0.0, DT - EPS) for r in step]
+    rows += [r.advanced(DT) for r in references[-1]]
+    values = np.array(rows).reshape(2 * k + 1, len(references[0]), 3)
+    return (t, *np.moveaxis(values, -1, 0))
+
+
+def after_each_step(states):
+    """Return the rows of the held grid at the end of every step (from the first one).
+
+    The offline models' states there; of a reference, its value at the next step's start.
+    """
+    return states[2::2]
+
+
+def test_two_axes_joint_states_names_sizes_and_rest(make_rig, manual_clock):
+    plant, driver, spin = make_rig(manual_clock, **XY)
+    assert plant.states.shape == (2, 12)
+    for m in driver.states:
+        assert list(m.name) == NAMES_XY and len(m.position) == 12 and len(m.velocity) == 12
+    # At rest without setpoints: on (initial_position, initial_position_y), hanging.
+    assert list(driver.states[-1].position) == [0.0, 0.1] + [0.0] * 10
+    assert list(driver.states[-1].velocity) == [0.0] * 12
+
+
+def test_two_axis_setpoints_match_two_planar_pendulums(make_rig, manual_clock):
+    """The node's states are simulate_xy's under the same held accelerations.
+
+    A diagonal PIC move of the rig (the shaper section of quintuple_pendulum.yaml) as
+    a 500 Hz setpoint stream into the 1 kHz plant; the offline run takes 10 RK4 steps
+    per step of the node, so the comparison also bounds the node's own RK4 error.
+    """
+    plant, driver, spin = make_rig(manual_clock, **XY)
+    move = xy_move((0.25, 0.3))
+    del driver.states[:-1]  # from the last state at rest
+    references = stream_xy(plant, driver, spin, manual_clock, move,
+                           round((move.duration + 0.3) / DT))
+    _, q, v = arrays(driver.states)
+    # The ideal drive puts the trolley on the extrapolated setpoint: to rounding.
+    end = np.array([[r.advanced(DT)[:2] for r in step] for step in references])
+    np.testing.assert_allclose(q[1:, :2], end[:, :, 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v[1:, :2], end[:, :, 1], rtol=0, atol=1e-12)
+    assert q[-1, :2] == pytest.approx([0.25, 0.3], abs=1e-12)
+    pendulum = plant.pendulum
+    t, _, _, a_ref = held_grid(references)
+    x, y = simulate_xy(pendulum, t, a_ref[:, 0], a_ref[:, 1], substeps=10)
+    offline = np.stack([after_each_step(s) for s in (x, y)], axis=1)  # (K, axis, state)
+    angles, rates = slice(2, 2 + pendulum.n), slice(2 + pendulum.n, None)
+    assert np.max(np.abs(q[:, 2:])) > 0.02  # both planes swing [rad]
+    assert np.max(np.abs(q[:, 7:])) > 0.02
+    # RK4 at 1 ms against 0.1 ms: the node's step error, 9e-10 rad measured.
+    np.testing.assert_allclose(q[1:, 2:], offline[:, :, angles].reshape(-1, 10), rtol=0,
+                               atol=1e-7)
+    np.testing.assert_allclose(v[1:, 2:], offline[:, :, rates].reshape(-1, 10), rtol=0,
+                               atol=1e-6)
+
+
+def test_an_x_only_move_leaves_the_y_plane_exactly_at_rest(make_rig, manual_clock):
+    plant, driver, spin = make_rig(manual_clock, **XY)
+    move = xy_move((0.2, 0.1))
+    del driver.states[:-1]
+    references = stream_xy(plant, driver, spin, manual_clock, move, 1200)
+    _, q, v = arrays(driver.states)
+    assert np.max(np.abs(q[:, 2:7])) > 0.02  # x swings
+    assert np.all(q[:, 1] == 0.1) and np.all(q[:, 7:] == 0.0)
+    assert np.all(v[:, 1] == 0.0) and np.all(v[:, 7:] == 0.0)
+    # And x is the one-axis plant's: the pendulum under the x accelerations alone.
+    t, _, _, a_ref = held_grid(references)
+    x = after_each_step(simulate(plant.pendulum, t, a_ref[:, 0], substeps=10))
+    np.testing.assert_allclose(q[1:, 2:7], x[:, 2:7], rtol=0, atol=1e-7)
+
+
+def test_two_axis_setpoints_need_both_entries(make_rig, manual_clock):
+    plant, driver, spin = make_rig(manual_clock, **XY)
+    clock = manual_clock
+
+    def step(*setpoint, **fields):
+        taken = plant.setpoints + plant._ignored
+        driver.publish(*setpoint, **fields)
+        spin(until=lambda: plant.setpoints + plant._ignored > taken)
+        clock.now += DT
+        spin(until=lambda n=plant.steps: plant.steps > n)
+
+    for bad in ([0.5], [0.5, math.nan], [math.inf, 0.5]):
+        step(bad, [0.0, 0.0], [0.0, 0.0])
+        step([0.5, 0.5], [0.0, 0.0], [0.0, math.nan])
+        step([0.5, 0.5], [0.0], [0.0, 0.0])
+        step([0.5, 0.5], [0.0, 0.0], [0.0, 0.0], empty='accelerations')
+    assert plant.setpoints == 0 and plant._ignored == 12
+    step([0.25, -0.05], [0.0, 0.0], [0.0, 0.0])  # a valid one: taken at once
+    spin(until=lambda: len(driver.states) >= plant.steps)
+    positions = np.array([m.position[:2] for m in driver.states])
+    assert np.all(positions[:-1] == [0.0, 0.1]) and list(positions[-1]) == [0.25, -0.05]
+    spin(until=lambda: driver.warnings('ignoring setpoint'))  # the first one is never held
+    assert driver.warnings('ignoring setpoint')[0] == (
+        'ignoring setpoint with positions [0.5], expected [x, y] (1 ignored so far)')
+
+
+def xy_trajectory(move, names, rate=50.0):
+    """Return the move as a JointTrajectory of two joints (x, y), starting at its arrival.
+
+    The points of both axes' one-axis trajectories (trajectory.points), each axis
+    sampled at all of them.
+    """
+    t = np.union1d(points(move.x, rate)[0], points(move.y, rate)[0])
+    p, v, a = move.sample(t)
+    return JointTrajectory(joint_names=names, points=[JointTrajectoryPoint(
+        positions=pk.tolist(), velocities=vk.tolist(), accelerations=ak.tolist(),
+        time_from_start=Duration(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9))
+        for ns, pk, vk, ak in zip(np.round(t * 1e9).astype(int).tolist(), p, v, a,
+                                  strict=True)])
+
+
+def test_the_two_axis_plant_samples_a_trajectory_of_two_joints(make_rig, manual_clock):
+    plant, driver, spin = make_rig(manual_clock, input='trajectory', **XY)
+    move = xy_move((0.25, 0.3))
+    good = xy_trajectory(move, ['bridge', 'trolley'])  # any names: the first is x
+    one = xy_trajectory(move, ['bridge', 'trolley'])
+    one.joint_names = ['bridge']
+    short = xy_trajectory(move, ['bridge', 'trolley'])
+    short.points[3].velocities = [0.0]
+    for bad, words in ((one, r"^expected two joints \(x, y\), got \['bridge'\]$"),
+                       (short, '^a point without position, velocity or acceleration of '
+                        'each joint$')):
+        with pytest.raises(ValueError, match=words):
+            Trajectory(bad, 0, axes=2)
+        driver.trajectory.publish(bad)  # the node ignores it
+        spin(until=lambda n=plant._ignored: plant._ignored > n)
+    assert plant.trajectories == 0 and not plant.receiving
+    driver.trajectory.publish(good)
+    spin(until=lambda: plant.trajectories == 1)
+    start, mark = plant._trajectory.start, len(driver.states)
+    end = plant.steps + round((move.duration + 0.05) / DT)
+    while plant.steps < end:
+        manual_clock.now += 10 * DT  # ten steps a callback
+        spin(until=lambda n=plant.steps: plant.steps > n)
+    spin(until=lambda: len(driver.states) >= plant.steps)
+    states = driver.states[mark:]
+    t = np.array([(m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec - plant._anchor
+                   - start) * 1e-9 for m in states])
+    q = np.array([m.position for m in states])
+    v = np.array([m.velocity for m in states])
+    p_exact, v_exact, _ = move.sample(t)
+    # As one axis's (test_ros_interfaces): the 50 Hz spline is the move to under 1e-6 m.
+    np.testing.assert_allclose(q[:, :2], p_exact, rtol=0, atol=2e-6)
+    np.testing.assert_allclose(v[:, :2], v_exact, rtol=0, atol=2e-5)
+    assert q[-1, :2] == pytest.approx([0.25, 0.3], abs=1e-9) and plant.receiving
+    assert np.max(np.abs(q[:, 2:7])) > 1e-3 and np.max(np.abs(q[:, 7:])) > 1e-3
+
+
+def test_a_servo_drive_on_each_axis(make_rig, manual_clock):
+    """Servo drive, axes 2: each axis is the offline servo plant under its own reference."""
+    servo = {'drive': 'servo', 'trolley_mass': 0.5, 'drive_bandwidth': 30.0,
+             'masses': [1.0], 'lengths': [0.25], 'joint_damping': [0.5]}
+    plant, driver, spin = make_rig(manual_clock, **XY, **servo)
+    assert not plant.plant.ideal
+    move = xy_move((0.25, 0.3))
+    del driver.states[:-1]
+    references = stream_xy(plant, driver, spin, manual_clock, move, 1500)
+    _, q, v = arrays(driver.states)
+    t, p_ref, v_ref, a_ref = held_grid(references)
+    offline = plant_from_config(PlantConfig.from_values(dict(PLANT_VALUES, **XY, **servo)))
+    n = plant.pendulum.n
+    for axis in range(2):
+        states = after_each_step(offline.simulate(
+            t, p_ref[:, axis], v_ref[:, axis], a_ref[:, axis], state0=make_state(
+                offline.pendulum, u=q[0, axis]), substeps=10))
+        node = np.column_stack([q[1:, axis], v[1:, axis], q[1:, 2 + axis * n],
+                                v[1:, 2 + axis * n]])
+        # The servo loop lags its reference: not the trolley on the setpoint ...
+        assert np.max(np.abs(node[:, 0] - after_each_step(p_ref)[:, axis])) > 1e-4
+        # ... but the offline servo plant, to the node's RK4 error (3e-8 rad/s measured).
+        np.testing.assert_allclose(node, states, rtol=0, atol=1e-6)

@@ -20,8 +20,9 @@ from shaped_cmd_ros.analysis import sample_times
 from shaped_cmd_ros.config import PlantConfig, ShaperConfig, load_params_file
 from shaped_cmd_ros.planners import make_planner
 from shaped_cmd_ros.planners.xy import AxisLimits, PerAxisPlanner, XYPlanner, build, scaled
-from shaped_cmd_ros.plant.pendulum import Pendulum, linearize
-from shaped_cmd_ros.plant.xy import load_position, simulate_xy
+from shaped_cmd_ros.plant.drive import Plant, Reference, Servo
+from shaped_cmd_ros.plant.pendulum import Pendulum, linearize, make_state
+from shaped_cmd_ros.plant.xy import Gantry, joint_names, load_position, simulate_xy
 from shaped_cmd_ros.residual import residual
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
@@ -259,3 +260,33 @@ def test_a_straight_pic_move_leaves_little_swing_on_either_axis():
         after = states[axis][t > move.duration + 0.5, 2:2 + RIG.n]
         ref_after = ref[axis][t2 > torb.duration + 0.5, 2:2 + RIG.n]
         assert np.max(np.abs(after)) <= 0.05 * np.max(np.abs(ref_after))
+
+
+def test_the_gantry_steps_each_axis_on_its_own_and_lays_out_joint_states():
+    plant = Plant(RIG, Servo(0.5, 30.0))
+    n = RIG.n
+    assert joint_names(n, 1) == ['trolley'] + [f'theta_{i}' for i in range(1, n + 1)]
+    assert joint_names(2, 2) == ['trolley_x', 'trolley_y', 'theta_x_1', 'theta_x_2',
+                                 'theta_y_1', 'theta_y_2']
+    rng = np.random.default_rng(4)
+    states = rng.uniform(-0.3, 0.3, (2, 2 + 2 * n))
+    references = (Reference(0.1, 0.2, 0.5), Reference(-0.2, 0.0, -0.3))
+    gantry = Gantry(plant, 2)
+    after = gantry.step(states, references, 1e-3)
+    for axis in range(2):  # each axis the planar plant under its own reference
+        np.testing.assert_array_equal(after[axis], plant.step(states[axis], references[axis],
+                                                              1e-3))
+    position, velocity = gantry.joint_state(after)
+    assert gantry.names == joint_names(n, 2) and len(position) == len(velocity) == 2 + 2 * n
+    # Trolleys x, y, then the angles of x, then of y; rates likewise.
+    assert position == [*after[:, 0], *after[0, 2:2 + n], *after[1, 2:2 + n]]
+    assert velocity == [*after[:, 1], *after[0, 2 + n:], *after[1, 2 + n:]]
+    one = Gantry(plant)  # one axis: the planar state's own order, [u, theta], [u', theta']
+    assert one.joint_state(states[:1]) == ([states[0, 0], *states[0, 2:2 + n]],
+                                           [states[0, 1], *states[0, 2 + n:]])
+    np.testing.assert_array_equal(gantry.rest((0.25, -0.5)), [make_state(RIG, u=0.25),
+                                                              make_state(RIG, u=-0.5)])
+    with pytest.raises(ValueError, match='axes: expected 1 or 2, got 3'):
+        Gantry(plant, 3)
+    with pytest.raises(ValueError, match=r'positions: expected 1, got \[0.0, 0.0\]'):
+        one.rest([0.0, 0.0])
