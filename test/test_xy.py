@@ -290,3 +290,22 @@ def test_the_gantry_steps_each_axis_on_its_own_and_lays_out_joint_states():
         Gantry(plant, 3)
     with pytest.raises(ValueError, match=r'positions: expected 1, got \[0.0, 0.0\]'):
         one.rest([0.0, 0.0])
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(1, 6), axes=st.integers(1, 2), seed=st.integers(0, 2 ** 32 - 1))
+def test_every_joint_states_name_carries_its_own_value(n, axes, seed):
+    """``trolley[_a]`` is axis a's u, ``theta[_a]_k`` its cable k's angle, rates alike."""
+    gantry = Gantry(Plant(Pendulum([1.0] * n, [0.5] * n)), axes)
+    states = np.random.default_rng(seed).normal(size=(axes, 2 + 2 * n))
+    position, velocity = gantry.joint_state(states)
+    assert len(gantry.names) == len(position) == len(velocity) == axes * (n + 1)
+    for name, q, v in zip(gantry.names, position, velocity, strict=True):
+        kind, *rest = name.split('_')
+        axis = 'xy'.index(rest.pop(0)) if axes == 2 else 0
+        row = states[axis]
+        if kind == 'trolley':
+            assert not rest and (q, v) == (row[0], row[1])
+        else:
+            k = int(rest[0])
+            assert kind == 'theta' and (q, v) == (row[1 + k], row[1 + n + k])
