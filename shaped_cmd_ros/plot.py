@@ -6,6 +6,8 @@ closed once written (:func:`_save`), so a tool or a test that draws many leaks n
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .analysis import accelerate_part, sample_times, sweep
@@ -204,3 +206,104 @@ def plot_identification(path: str, record, result) -> None:
     for ax in axes:
         ax.grid(True, alpha=0.3)
     _save(fig, path, dpi=110)
+
+
+class Trace(NamedTuple):
+    """One two-axis move for :func:`plot_top_view`, as plain arrays.
+
+    Attributes
+    ----------
+    label : str
+        Its name in the legend (the method).
+    t : numpy.ndarray
+        (K,) times from the start of the move [s].
+    trolley, load : numpy.ndarray
+        (K, 2) horizontal positions (x, y) [m] of the trolley and of the load.
+    swing_x, swing_y : numpy.ndarray
+        (K, M) swing in the x and in the y plane (cable angles, or modal offsets), in the
+        unit that the figure's ``swing_label`` names; one column per cable or mode.
+    move_time : float
+        When the trolley stops [s].
+
+    """
+
+    label: str
+    t: np.ndarray
+    trolley: np.ndarray
+    load: np.ndarray
+    swing_x: np.ndarray
+    swing_y: np.ndarray
+    move_time: float
+
+
+def plot_top_view(path: str, traces, start, goal, swing_label: str, load_label: str = 'load',
+                  title: str = '') -> None:
+    """Draw the top view of two-axis moves, their distance from the line and their swing.
+
+    Left: the x-y paths of trolley (solid) and load (dashed) of every trace, the
+    straight line from start to goal (dotted), start and goal marked. Middle: the
+    distance of trolley and load from that line against time. Right: the swing of every
+    column in the x plane (solid) and the y plane (dashed) against time. The stop of each
+    trace dotted.
+
+    Parameters
+    ----------
+    path : str
+        PNG file.
+    traces : sequence of Trace
+        The moves (the same start and goal).
+    start, goal : array_like
+        (x, y) [m].
+    swing_label : str
+        y label of the swing panel, with its unit.
+    load_label : str
+        What the dashed path is.
+    title : str
+        Figure title.
+
+    """
+    import matplotlib.pyplot as plt
+
+    from .analysis_xy import across_line
+
+    fig, axes = _figure(1, 3, figsize=(16, 5.0))
+    top, across, swing = axes[0]
+    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    top.plot(*np.transpose([start, goal]), color='k', lw=0.8, ls=':', label='straight line')
+    top.plot(*start, 'ko', ms=6, label='start')
+    top.plot(*goal, 'k*', ms=10, label='goal')
+    for i, tr in enumerate(traces):
+        colour = colours[i % len(colours)]
+        top.plot(tr.trolley[:, 0], tr.trolley[:, 1], color=colour, lw=1.2,
+                 label=f'{tr.label}: trolley')
+        top.plot(tr.load[:, 0], tr.load[:, 1], color=colour, lw=0.9, ls='--',
+                 label=f'{tr.label}: {load_label}')
+        across.plot(tr.t, across_line(tr.trolley, start, goal), color=colour, lw=1.2,
+                    label=f'{tr.label}: trolley')
+        across.plot(tr.t, across_line(tr.load, start, goal), color=colour, lw=0.9, ls='--',
+                    label=f'{tr.label}: {load_label}')
+        for column, (sx, sy) in enumerate(zip(tr.swing_x.T, tr.swing_y.T, strict=True)):
+            alpha = 1.0 if column == 0 else 0.5
+            swing.plot(tr.t, sx, color=colour, lw=0.9, alpha=alpha,
+                       label=f'{tr.label}: x plane' if column == 0 else None)
+            swing.plot(tr.t, sy, color=colour, lw=0.9, ls='--', alpha=alpha,
+                       label=f'{tr.label}: y plane' if column == 0 else None)
+        for ax in (across, swing):
+            ax.axvline(tr.move_time, color=colour, lw=0.8, ls=':')
+    top.set_aspect('equal', adjustable='datalim')
+    top.set_xlabel('x [m]')
+    top.set_ylabel('y [m]')
+    top.set_title('top view', fontsize=9)
+    across.set_ylabel('distance from the straight line [m]')
+    across.set_title('off the line (solid: trolley, dashed: load)', fontsize=9)
+    swing.set_ylabel(swing_label)
+    swing.set_title('swing (solid: x plane, dashed: y plane; lighter: further columns)',
+                    fontsize=9)
+    for ax in (across, swing):
+        ax.set_xlabel('t [s] (dotted: the stop)')
+    for ax in (top, across, swing):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, ncol=2 if ax is not across else 1)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    _save(fig, path)

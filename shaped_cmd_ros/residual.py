@@ -176,3 +176,35 @@ def move_residual(move, modes: Modes, velocity: float) -> np.ndarray:
         return np.zeros(len(modes))
     return continuous_residual(lambda t: move.sample(t)[2], move.duration, modes, velocity,
                                move.starts)
+
+
+def modal_response(acceleration, dt: float, modes: Modes) -> np.ndarray:
+    """Return q(t_k) of every mode under the sampled signal held between samples, from rest.
+
+    Each mode ``q'' + 2 zeta omega q' + omega^2 q = f`` with f[k] held on [t_k, t_k+1)
+    (``zoh``, as :func:`modal_state`), by the same exact update of ``z = q' - conj(lambda)
+    q`` run as a recursive filter: exact for the held signal, to rounding.
+
+    Parameters
+    ----------
+    acceleration : array_like
+        (K,) samples f[k] [m/s^2] at t_k = k dt.
+    dt : float
+        Sample period [s].
+    modes : Modes
+
+    Returns
+    -------
+    numpy.ndarray
+        (K, M) q [m] at t_0..t_{K-1} (q(t_0) = 0), one column per mode.
+
+    """
+    import scipy.signal
+
+    f = np.asarray(acceleration, dtype=float)
+    x = modes.poles * dt
+    gain = dt * _phi(x, 1)
+    # z[k+1] = exp(x) z[k] + gain f[k]; q = Im z / omega_d.
+    z = np.stack([scipy.signal.lfilter([0.0, b], [1.0, -np.exp(xi)], f)
+                  for xi, b in zip(x, gain, strict=True)], axis=-1)
+    return z.imag / modes.poles.imag

@@ -15,12 +15,13 @@ import sys
 import numpy as np
 
 from ..analysis import compare, sample_times, summarize
-from ..config import ConfigError, ShaperConfig, parse_ros_args
+from ..config import ConfigError, ShaperConfig, arguments_outside_ros, parse_ros_args
 from ..design import DesignError
 from ..planners import METHODS, make_planner
 from .tool import run_tool
 
 NODE_NAME = 'shaper'
+CSV_HEADER = 't,position,velocity,acceleration'
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,19 +30,28 @@ def _parser() -> argparse.ArgumentParser:
         '(given after --ros-args, as for shaper_node).')
     p.add_argument('--goal', type=float, default=None,
                    help='target position [m] (default: 1.0 m from initial_position)')
+    p.add_argument('--goal-xy', type=float, nargs=2, metavar=('X', 'Y'), default=None,
+                   help='two-axis target (x, y) [m]: the shaper_xy node\'s parameters, '
+                   'the move from its initial_position')
     p.add_argument('--csv', metavar='FILE', help='write the move sampled at sample_rate '
-                   '(t,position,velocity,acceleration); - for stdout')
+                   '(t,position,velocity,acceleration; with --goal-xy t,x,y,vx,vy,ax,ay); '
+                   '- for stdout')
     p.add_argument('--json', action='store_true', help='print the summary as one JSON object')
-    p.add_argument('--plot', metavar='FILE.png', help='draw the profiles')
+    p.add_argument('--plot', metavar='FILE.png',
+                   help='draw the profiles (with --goal-xy: the top view and the swing)')
     p.add_argument('--compare', action='store_true', help='all methods side by side')
     return p
 
 
-def write_csv(stream, move, rate: float) -> None:
-    """Write the move sampled at ``rate`` [Hz], from t = 0 to rest at the goal."""
+def write_csv(stream, move, rate: float, header: str = CSV_HEADER) -> None:
+    """Write the move sampled at ``rate`` [Hz], from t = 0 to rest at the goal.
+
+    One row per sample: t, then the positions, velocities and accelerations of the move's
+    axes (a two-axis :class:`~shaped_cmd_ros.planners.xy.XYMove` samples (K, 2) arrays).
+    """
     t = sample_times(move.duration, rate)
     p, v, a = move.sample(t)
-    stream.write('t,position,velocity,acceleration\n')
+    stream.write(header + '\n')
     np.savetxt(stream, np.column_stack([t, p, v, a]), fmt='%.17g', delimiter=',')
 
 
@@ -87,8 +97,11 @@ def _print_compare(rows, goal) -> None:
 
 def run(argv) -> int:
     """Run the tool on ``argv`` (without the program name); return the exit code."""
-    values, rest = parse_ros_args(argv, NODE_NAME)
-    args = _parser().parse_args(rest)
+    args = _parser().parse_args(arguments_outside_ros(argv))
+    if args.goal_xy is not None:
+        from .design_xy import run_xy
+        return run_xy(argv, args)
+    values, _ = parse_ros_args(argv, NODE_NAME)
     # For --compare the options are every method's: each takes those that apply to it.
     cfg = ShaperConfig.from_values(values, any_method=args.compare)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
@@ -123,8 +136,6 @@ def run(argv) -> int:
     elif args.csv != '-':
         _print_summary(summary)
     return 0
-
-
 
 
 def main(argv=None) -> int:
