@@ -141,7 +141,7 @@ def line_deviation(move, tolerance: float = DEVIATION_TOLERANCE) -> Deviation:
                                   move.y.starts]))
     d = across_line(move.sample(t)[0], start, goal)
     k = int(np.argmax(d))
-    return Deviation(float(d[k]), float(t[k]), curvature * h * h / 8.0)
+    return Deviation(float(d[k]), float(t[k]), float(curvature * h * h / 8.0))
 
 
 def swing_after_xy(t, phi, psi, start: float, window: float) -> tuple[float, float]:
