@@ -3,6 +3,7 @@
 import csv
 import io
 import json
+import math
 import os
 import subprocess
 
@@ -170,3 +171,136 @@ def test_refused_goals_print_every_digit(capsys):
     code, _, err = run(capsys, '--goal', '5.0000001', '--ros-args', '--params-file',
                        QUINTUPLE, '-p', 'position_limits:=[-5.0, 5.0]')
     assert code == 2 and '5.0000001 m is outside position_limits [-5.0, 5.0]' in err
+
+
+# -- the two-axis form: design --goal-xy X Y (node shaper_xy) ---------------------------
+
+GANTRY = os.path.join(installed.CONFIG, 'xy_gantry.yaml')
+
+
+def run_xy(capsys, *argv, goal=('1.0', '0.6')):
+    return run(capsys, '--goal-xy', *goal, *argv, '--ros-args', '--params-file', GANTRY)
+
+
+def test_xy_summary(capsys):
+    code, out, err = run_xy(capsys)
+    assert code == 0 and err == ''
+    assert 'method            pic (straight)' in out
+    assert 'move              (0, 0) m -> (1, 0.6) m (1.16619 m)' in out
+    assert 'line deviation' in out
+    rows = {line.split()[0]: line.split() for line in out.splitlines()
+            if line.split()[0] in ('x', 'y')}
+    assert rows['x'][2:5] == ['0.8999', '/', '0.9'] and rows['x'][5:8] == ['0.3000', '/', '0.3']
+    assert rows['y'][5:8] == ['0.1800', '/', '0.25']  # 0.6 of x's: a straight line
+
+
+def test_xy_json(capsys):
+    code, out, _ = run_xy(capsys, '--json', goal=('-0.4', '0.7'))
+    s = json.loads(out)
+    assert code == 0 and s['method'] == 'pic' and s['straight'] is True
+    for key in ('command_length', 'move_time', 'line_deviation', 'line_deviation_bound'):
+        assert isinstance(s[key], float)
+    assert s['goal'] == [-0.4, 0.7] and s['distance'] == pytest.approx(math.hypot(0.4, 0.7))
+    assert s['line_deviation'] <= 1e-12 * s['distance'] and s['line_deviation_bound'] <= 1e-9
+    x, y = s['x'], s['y']
+    assert x['move_time'] == y['move_time'] == s['move_time']
+    for a, limit_v in ((x, 0.3), (y, 0.25)):
+        assert a['max_velocity'] == limit_v and a['max_acceleration'] == 0.9
+        assert a['peak_velocity'] <= limit_v * (1 + 1e-12)
+        assert a['peak_acceleration'] <= 0.9 * (1 + 1e-12)
+        assert a['residual_percent'] <= 1e-3  # 5.7e-5 % measured
+    # Velocities in proportion to the distances; y (0.7 m at 0.25 m/s) is the limit.
+    assert y['cruise_velocity'] == pytest.approx(0.25, rel=1e-9)
+    assert x['cruise_velocity'] == pytest.approx(0.25 * 0.4 / 0.7, rel=1e-9)
+
+
+def test_xy_json_with_different_modes_moves_in_step(capsys):
+    code, out, _ = run(capsys, '--goal-xy', '1.0', '0.6', '--json', '--ros-args',
+                       '--params-file', GANTRY, '-p', 'natural_frequencies_y:=[3.0]')
+    s = json.loads(out)
+    assert code == 0 and s['straight'] is False and s['path'] == 'in step'
+    assert s['x']['move_time'] == pytest.approx(s['y']['move_time'], abs=1e-12)
+    assert s['line_deviation'] > 1e-3  # the axes' shapes differ: the path bends
+
+
+def test_xy_csv_rows_start_and_end_at_rest(capsys, tmp_path):
+    path = tmp_path / 'xy.csv'
+    code, out, _ = run_xy(capsys, '--csv', str(path), goal=('0.5', '-0.3'))
+    assert code == 0 and 'move time' in out
+    rows = list(csv.reader(io.StringIO(path.read_text())))
+    assert rows[0] == ['t', 'x', 'y', 'vx', 'vy', 'ax', 'ay']
+    data = np.array(rows[1:], dtype=float)
+    assert data[0].tolist() == [0.0] * 7
+    assert data[-1, 1:3].tolist() == [0.5, -0.3] and data[-1, 3:].tolist() == [0.0] * 4
+    np.testing.assert_allclose(np.diff(data[:, 0]), 1 / 500.0, rtol=1e-9)
+    # Every row on the line from (0, 0) to (0.5, -0.3): y / x = -0.6.
+    np.testing.assert_allclose(data[:, 2], -0.6 * data[:, 1], rtol=0, atol=1e-15)
+
+
+def test_xy_csv_to_stdout(capsys):
+    code, out, _ = run_xy(capsys, '--csv', '-')
+    lines = out.splitlines()
+    assert code == 0 and lines[0] == 't,x,y,vx,vy,ax,ay' and len(lines[1].split(',')) == 7
+
+
+def test_xy_plot_is_written(capsys, tmp_path):
+    path = tmp_path / 'top.png'
+    code, _, _ = run_xy(capsys, '--plot', str(path))
+    assert code == 0 and path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+@pytest.mark.slow
+def test_xy_compare(capsys, tmp_path):
+    path = tmp_path / 'compare.png'
+    code, out, _ = run_xy(capsys, '--compare', '--plot', str(path))
+    assert code == 0 and path.read_bytes()[:4] == b'\x89PNG'
+    lines = {line.split()[0]: line.split() for line in out.splitlines()[2:]}
+    assert set(lines) == set(design.METHODS)
+    assert lines['pic'][1] == 'straight' and lines['torb'][1:3] == ['per', 'axis']
+    code, out, _ = run_xy(capsys, '--compare', '--json')
+    rows = {r['method']: r for r in json.loads(out)}
+    assert rows['torb']['ratio_to_torb'] == 1.0
+    for method in ('pic', 'wic'):
+        assert rows[method]['straight'] and rows[method]['line_deviation'] <= 1e-15
+    for method in ('torb', 'zv', 'zvd', 'ei', 'ruckig'):
+        # Each axis alone: the shorter y move ends first, the path bends by 0.1 m and more.
+        assert not rows[method]['straight'] and rows[method]['line_deviation'] > 0.1
+        assert rows[method]['x']['move_time'] > rows[method]['y']['move_time']
+    assert rows['torb']['x']['residual_percent'] > 100.0  # unshaped: 180 % measured
+
+
+@pytest.mark.parametrize('argv, ros, words', [
+    (['--goal-xy', 'nan', '0.5'], [], "parameter '--goal-xy': must be two finite numbers"),
+    (['--goal-xy', '1.0', 'inf'], [], "parameter '--goal-xy': must be two finite numbers"),
+    (['--goal-xy', '1.0', '0.5'], ['-p', 'position_limits:=[-1.0, 0.5, -1.0, 1.0]'],
+     'x = 1.0 m is outside position_limits [-1.0, 0.5] of axis x'),
+    (['--goal-xy', '0.0', '-1.5'], ['-p', 'position_limits:=[-1.0, 0.5, -1.0, 1.0]'],
+     'y = -1.5 m is outside position_limits [-1.0, 1.0] of axis y'),
+    (['--goal-xy', '1.0', '0.5', '--goal', '1.0'], [], "parameter '--goal': is the one-axis"),
+    (['--goal-xy', '1.0', '0.5', '--compare', '--csv', 'x.csv'], [], "parameter '--csv'"),
+    (['--goal-xy', '1.0', '0.5'], ['-p', 'max_velocity:=[0.3, 0.2, 0.1]'],
+     "parameter 'max_velocity': expected [x, y] or one value for both"),
+    (['--goal-xy', '1.0', '0.5'], ['-p', 'natural_frequencies_y:=[-1.0]'],
+     "parameter 'natural_frequencies_y': must be > 0 rad/s"),
+    (['--goal-xy', '1.0', '0.5'], ['-p', 'max_acceleration:=[0.9, 0.0]'],
+     "parameter 'max_acceleration'"),
+])
+def test_xy_bad_input_gives_one_line_and_exit_2(capsys, argv, ros, words):
+    code, out, err = run(capsys, *argv, '--ros-args', '--params-file', GANTRY, *ros)
+    assert code == 2 and out == ''
+    assert err.count('\n') == 1 and err.startswith('design: error: ') and words in err
+
+
+@pytest.mark.parametrize('argv, words', [
+    # A one-axis file has no shaper_xy section, a two-axis one no shaper section.
+    (['--goal-xy', '1.0', '0.5', '--ros-args', '--params-file', QUINTUPLE],
+     'no section for /shaper_xy'),
+    (['--goal', '1.0', '--ros-args', '--params-file', GANTRY], 'no section for /shaper '),
+    (['--goal-xy', '1.0', '0.5', '--ros-args', '-p', 'max_velocity:=0.3'],
+     "parameter 'natural_frequencies': is required (no default): design --goal-xy reads "
+     'the parameters of the node shaper_xy'),
+])
+def test_xy_parameters_of_the_wrong_node_are_refused(capsys, argv, words):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ''
+    assert err.count('\n') == 1 and words in err
