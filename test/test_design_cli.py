@@ -304,3 +304,13 @@ def test_xy_parameters_of_the_wrong_node_are_refused(capsys, argv, words):
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == ''
     assert err.count('\n') == 1 and words in err
+
+
+@pytest.mark.ros
+def test_installed_executable_two_axes():
+    proc = subprocess.run([installed.executable('design'), '--goal-xy', '1.0', '0.6', '--json',
+                           '--ros-args', '--params-file', GANTRY], env=installed.env(),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s['straight'] and s['command_length'] == pytest.approx(1.0931, abs=1e-4)

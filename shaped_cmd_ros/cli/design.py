@@ -14,10 +14,11 @@ import sys
 
 import numpy as np
 
-from ..analysis import compare, sample_times, summarize
+from ..analysis import compare, summarize
 from ..config import ConfigError, ShaperConfig, arguments_outside_ros, parse_ros_args
 from ..design import DesignError
 from ..planners import METHODS, make_planner
+from .samples import save_csv
 from .tool import run_tool
 
 NODE_NAME = 'shaper'
@@ -41,18 +42,6 @@ def _parser() -> argparse.ArgumentParser:
                    help='draw the profiles (with --goal-xy: the top view and the swing)')
     p.add_argument('--compare', action='store_true', help='all methods side by side')
     return p
-
-
-def write_csv(stream, move, rate: float, header: str = CSV_HEADER) -> None:
-    """Write the move sampled at ``rate`` [Hz], from t = 0 to rest at the goal.
-
-    One row per sample: t, then the positions, velocities and accelerations of the move's
-    axes (a two-axis :class:`~shaped_cmd_ros.planners.xy.XYMove` samples (K, 2) arrays).
-    """
-    t = sample_times(move.duration, rate)
-    p, v, a = move.sample(t)
-    stream.write(header + '\n')
-    np.savetxt(stream, np.column_stack([t, p, v, a]), fmt='%.17g', delimiter=',')
 
 
 def _print_summary(s: dict) -> None:
@@ -126,11 +115,8 @@ def run(argv) -> int:
         from ..plot import plot_move
         plot_move(args.plot, planner, move, cfg)
     summary = summarize(planner, move, cfg.modes, cfg.sample_rate)
-    if args.csv == '-':
-        write_csv(sys.stdout, move, cfg.sample_rate)
-    elif args.csv:
-        with open(args.csv, 'w', encoding='utf-8') as f:
-            write_csv(f, move, cfg.sample_rate)
+    if args.csv:
+        save_csv(args.csv, move, cfg.sample_rate, CSV_HEADER)
     if args.json:
         print(json.dumps(summary))
     elif args.csv != '-':

@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 
 from ..analysis_xy import design_swing, xy_summary
 from ..config import ConfigError, XYShaperConfig, parse_ros_args
 from ..design import DesignError
 from ..planners import METHODS
 from ..planners.xy import build
-from .design import write_csv
+from .samples import save_csv
 
 NODE_NAME = 'shaper_xy'
 CSV_HEADER = 't,x,y,vx,vy,ax,ay'
@@ -158,11 +157,8 @@ def run_xy(argv, args) -> int:
     summary = {**xy_summary(planner, move, cfg), 'path': _path(planner)}
     if args.plot:
         _plot(args.plot, [_trace(planner.method, move, cfg)], cfg, start, goal, 'every mode')
-    if args.csv == '-':
-        write_csv(sys.stdout, move, cfg.x.sample_rate, CSV_HEADER)
-    elif args.csv:
-        with open(args.csv, 'w', encoding='utf-8') as f:
-            write_csv(f, move, cfg.x.sample_rate, CSV_HEADER)
+    if args.csv:
+        save_csv(args.csv, move, cfg.x.sample_rate, CSV_HEADER)
     if args.json:
         print(json.dumps(summary))
     elif args.csv != '-':
