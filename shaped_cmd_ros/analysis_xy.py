@@ -112,6 +112,12 @@ def line_deviation(move, tolerance: float = DEVIATION_TOLERANCE) -> Deviation:
     tolerance : float
         The bound [m] to reach, > 0.
 
+    Raises
+    ------
+    ValueError
+        A move that is not at rest and ends where it starts (no planner makes one: from
+        start to start each plans the empty move, whose deviation is 0).
+
     Notes
     -----
     The distance d(t) across the line is sampled on a uniform grid of step h plus every
@@ -126,13 +132,16 @@ def line_deviation(move, tolerance: float = DEVIATION_TOLERANCE) -> Deviation:
     """
     start = np.array([move.x.position, move.y.position])
     goal = np.array([move.x.end_position, move.y.end_position])
-    line = goal - start
-    length = math.hypot(*line)
-    u = line / length if length > 0.0 else np.array([1.0, 1.0])
-    curvature = abs(u[1]) * peak_acceleration(move.x) + abs(u[0]) * peak_acceleration(move.y)
     duration = move.duration
     if duration == 0.0:
         return Deviation(0.0, 0.0, 0.0)
+    line = goal - start
+    length = math.hypot(*line)
+    if length == 0.0:
+        raise ValueError('line_deviation: the move ends where it starts: no line to deviate '
+                         'from')
+    u = line / length
+    curvature = abs(u[1]) * peak_acceleration(move.x) + abs(u[0]) * peak_acceleration(move.y)
     steps = (math.ceil(duration / math.sqrt(8.0 * tolerance / curvature))
              if curvature > 0.0 else 1)
     steps = min(max(steps, 1), MAX_DEVIATION_SAMPLES)

@@ -25,6 +25,7 @@ from shaped_cmd_ros.analysis_xy import (
 )
 from shaped_cmd_ros.config import PlantConfig, XYShaperConfig, load_params_file
 from shaped_cmd_ros.modes import Modes
+from shaped_cmd_ros.move import Move, PolySegment
 from shaped_cmd_ros.planners.xy import XYMove, build
 from shaped_cmd_ros.plant.pendulum import Pendulum
 from shaped_cmd_ros.residual import modal_response, modal_state
@@ -110,6 +111,14 @@ def test_a_straight_pic_move_deviates_by_rounding_only(start, goal):
         return
     move = planner('pic').plan(start, goal)
     assert line_deviation(move).value <= 1e-12 * distance
+
+
+def test_a_move_back_to_its_start_has_no_line():
+    there_and_back = Move.of(0.0, 0.0, [PolySegment(1.0, (1.0,)), PolySegment(2.0, (-1.0,)),
+                                        PolySegment(1.0, (1.0,))], goal=0.0)
+    with pytest.raises(ValueError, match='ends where it starts'):
+        line_deviation(XYMove(there_and_back, Move.rest(0.0)))
+    assert line_deviation(planner('pic').plan(START, START)).value == 0.0
 
 
 def test_peak_acceleration_is_that_of_the_closed_forms():

@@ -214,6 +214,14 @@ def test_xy_json(capsys):
     assert x['cruise_velocity'] == pytest.approx(0.25 * 0.4 / 0.7, rel=1e-9)
 
 
+def test_xy_moves_from_the_initial_position(capsys):
+    code, out, _ = run(capsys, '--goal-xy', '1.0', '0.6', '--json', '--ros-args',
+                       '--params-file', GANTRY, '-p', 'initial_position:=[0.5, -0.2]')
+    s = json.loads(out)
+    assert code == 0 and s['start'] == [0.5, -0.2] and s['goal'] == [1.0, 0.6]
+    assert s['x']['distance'] == 0.5 and s['y']['distance'] == pytest.approx(0.8)
+
+
 def test_xy_json_with_different_modes_moves_in_step(capsys):
     code, out, _ = run(capsys, '--goal-xy', '1.0', '0.6', '--json', '--ros-args',
                        '--params-file', GANTRY, '-p', 'natural_frequencies_y:=[3.0]')

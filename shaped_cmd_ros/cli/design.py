@@ -4,6 +4,9 @@ Usage::
 
     ros2 run shaped_cmd_ros design --goal 0.55 --json \
         --ros-args --params-file config/quintuple_pendulum.yaml -p method:=wic
+
+With ``--goal-xy X Y`` it is the twin of the two-axis shaper instead: the parameters of
+the node ``shaper_xy`` (:mod:`.design_xy`).
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from ..analysis_xy import design_swing, xy_summary
 from ..config import ConfigError, XYShaperConfig, parse_ros_args
 from ..design import DesignError
 from ..planners import METHODS
-from ..planners.xy import build
+from ..planners.xy import XYPlanner, build
 from .samples import save_csv
 
 NODE_NAME = 'shaper_xy'
@@ -59,7 +59,7 @@ def _start(cfg: XYShaperConfig) -> tuple[float, float]:
 def _path(planner) -> str:
     if planner.straight:
         return 'straight'
-    return 'in step' if planner.method in ('pic', 'wic') else 'per axis'
+    return 'in step' if isinstance(planner, XYPlanner) else 'per axis'
 
 
 def _print_summary(s: dict, path: str) -> None:
