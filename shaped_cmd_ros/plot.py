@@ -221,7 +221,8 @@ class Trace(NamedTuple):
         (K, 2) horizontal positions (x, y) [m] of the trolley and of the load.
     swing_x, swing_y : numpy.ndarray
         (K, M) swing in the x and in the y plane (cable angles, or modal offsets), in the
-        unit that the figure's ``swing_label`` names; one column per cable or mode.
+        unit that the figure's ``swing_label`` names; one column per cable or mode (the
+        planes' counts may differ).
     move_time : float
         When the trolley stops [s].
 
@@ -282,12 +283,12 @@ def plot_top_view(path: str, traces, start, goal, swing_label: str, load_label: 
                     label=f'{tr.label}: trolley')
         across.plot(tr.t, across_line(tr.load, start, goal), color=colour, lw=0.9, ls='--',
                     label=f'{tr.label}: {load_label}')
-        for column, (sx, sy) in enumerate(zip(tr.swing_x.T, tr.swing_y.T, strict=True)):
-            alpha = 1.0 if column == 0 else 0.5
-            swing.plot(tr.t, sx, color=colour, lw=0.9, alpha=alpha,
-                       label=f'{tr.label}: x plane' if column == 0 else None)
-            swing.plot(tr.t, sy, color=colour, lw=0.9, ls='--', alpha=alpha,
-                       label=f'{tr.label}: y plane' if column == 0 else None)
+        # The planes may have different numbers of columns (their own modes).
+        for plane, values, style in (('x', tr.swing_x, '-'), ('y', tr.swing_y, '--')):
+            for column, value in enumerate(np.asarray(values).T):
+                swing.plot(tr.t, value, color=colour, lw=0.9, ls=style,
+                           alpha=1.0 if column == 0 else 0.5,
+                           label=f'{tr.label}: {plane} plane' if column == 0 else None)
         for ax in (across, swing):
             ax.axvline(tr.move_time, color=colour, lw=0.8, ls=':')
     top.set_aspect('equal', adjustable='datalim')
