@@ -4,6 +4,9 @@ Usage::
 
     ros2 run shaped_cmd_ros design --goal 0.55 --json \
         --ros-args --params-file config/quintuple_pendulum.yaml -p method:=wic
+
+With ``--goal-xy X Y`` it is the twin of the two-axis shaper instead: the parameters of
+the node ``shaper_xy`` (:mod:`.design_xy`).
 """
 
 from __future__ import annotations
@@ -14,13 +17,15 @@ import sys
 
 import numpy as np
 
-from ..analysis import compare, sample_times, summarize
-from ..config import ConfigError, ShaperConfig, parse_ros_args
+from ..analysis import compare, summarize
+from ..config import ConfigError, ShaperConfig, arguments_outside_ros, parse_ros_args
 from ..design import DesignError
 from ..planners import METHODS, make_planner
+from .samples import save_csv
 from .tool import run_tool
 
 NODE_NAME = 'shaper'
+CSV_HEADER = 't,position,velocity,acceleration'
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,20 +34,17 @@ def _parser() -> argparse.ArgumentParser:
         '(given after --ros-args, as for shaper_node).')
     p.add_argument('--goal', type=float, default=None,
                    help='target position [m] (default: 1.0 m from initial_position)')
+    p.add_argument('--goal-xy', type=float, nargs=2, metavar=('X', 'Y'), default=None,
+                   help='two-axis target (x, y) [m]: the shaper_xy node\'s parameters, '
+                   'the move from its initial_position')
     p.add_argument('--csv', metavar='FILE', help='write the move sampled at sample_rate '
-                   '(t,position,velocity,acceleration); - for stdout')
+                   '(t,position,velocity,acceleration; with --goal-xy t,x,y,vx,vy,ax,ay); '
+                   '- for stdout')
     p.add_argument('--json', action='store_true', help='print the summary as one JSON object')
-    p.add_argument('--plot', metavar='FILE.png', help='draw the profiles')
+    p.add_argument('--plot', metavar='FILE.png',
+                   help='draw the profiles (with --goal-xy: the top view and the swing)')
     p.add_argument('--compare', action='store_true', help='all methods side by side')
     return p
-
-
-def write_csv(stream, move, rate: float) -> None:
-    """Write the move sampled at ``rate`` [Hz], from t = 0 to rest at the goal."""
-    t = sample_times(move.duration, rate)
-    p, v, a = move.sample(t)
-    stream.write('t,position,velocity,acceleration\n')
-    np.savetxt(stream, np.column_stack([t, p, v, a]), fmt='%.17g', delimiter=',')
 
 
 def _print_summary(s: dict) -> None:
@@ -87,8 +89,11 @@ def _print_compare(rows, goal) -> None:
 
 def run(argv) -> int:
     """Run the tool on ``argv`` (without the program name); return the exit code."""
-    values, rest = parse_ros_args(argv, NODE_NAME)
-    args = _parser().parse_args(rest)
+    args = _parser().parse_args(arguments_outside_ros(argv))
+    if args.goal_xy is not None:
+        from .design_xy import run_xy
+        return run_xy(argv, args)
+    values, _ = parse_ros_args(argv, NODE_NAME)
     # For --compare the options are every method's: each takes those that apply to it.
     cfg = ShaperConfig.from_values(values, any_method=args.compare)
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
@@ -113,18 +118,13 @@ def run(argv) -> int:
         from ..plot import plot_move
         plot_move(args.plot, planner, move, cfg)
     summary = summarize(planner, move, cfg.modes, cfg.sample_rate)
-    if args.csv == '-':
-        write_csv(sys.stdout, move, cfg.sample_rate)
-    elif args.csv:
-        with open(args.csv, 'w', encoding='utf-8') as f:
-            write_csv(f, move, cfg.sample_rate)
+    if args.csv:
+        save_csv(args.csv, move, cfg.sample_rate, CSV_HEADER)
     if args.json:
         print(json.dumps(summary))
     elif args.csv != '-':
         _print_summary(summary)
     return 0
-
-
 
 
 def main(argv=None) -> int:
