@@ -639,6 +639,38 @@ def test_the_two_axis_plant_samples_a_trajectory_of_two_joints(make_rig, manual_
     assert np.max(np.abs(q[:, 2:7])) > 1e-3 and np.max(np.abs(q[:, 7:])) > 1e-3
 
 
+def test_following_a_trajectory_the_plant_catches_up_exactly_on_a_stall(make_rig,
+                                                                        manual_clock):
+    """A stall of the plant shorter than MAX_TRAJECTORY_CATCH_UP changes nothing.
+
+    The same move three times on manual clocks, ten steps a callback; the second run has
+    one callback 0.6 s late in the middle of the move (all of it integrated at once), the
+    third one 1.5 s late (0.5 s of it dropped: the simulation pauses, as for setpoints).
+    """
+    move = xy_move((0.25, 0.3))
+    runs = []
+    for late in (10, 600, 1500):  # steps of the late callback
+        clock = type(manual_clock)()
+        plant, driver, spin = make_rig(clock, input='trajectory', **XY)
+        driver.trajectory.publish(xy_trajectory(move, ['x', 'y']))
+        # The earlier runs' drivers reach this plant too: the same trajectory, taken at
+        # the same clock time (the clock stands until the loop), so any copy is this one.
+        spin(until=lambda p=plant: p.trajectories >= 1)
+        spin(0.2)
+        start = plant.steps
+        end = start + round((move.duration + 2.0) / DT)
+        while plant.steps < end:
+            steps = late if plant.steps - start == 400 else 10
+            clock.now += min(steps, end - plant.steps) * DT
+            spin(until=lambda p=plant, n=plant.steps: p.steps > n)
+        runs.append((plant.states, plant.dropped_steps, plant.stalls))
+    (exact, *_), (caught_up, dropped, stalls), (paused, dropped_long, stalls_long) = runs
+    assert dropped == stalls == 0 and (dropped_long, stalls_long) == (500, 1)
+    np.testing.assert_allclose(caught_up, exact, rtol=0, atol=1e-12)
+    # The pause skipped 0.5 s of the accelerating trajectory: the load swings (0.05 rad).
+    assert np.max(np.abs(paused[:, 2:] - exact[:, 2:])) > 1e-2
+
+
 def test_a_servo_drive_on_each_axis(make_rig, manual_clock):
     """Servo drive, axes 2: each axis is the offline servo plant under its own reference."""
     servo = {'drive': 'servo', 'trolley_mass': 0.5, 'drive_bandwidth': 30.0,

@@ -23,12 +23,16 @@ Timing
     then follows ``/clock``; not by timer callbacks: every timer callback integrates as
     many fixed steps of 1 / ``rate`` as have elapsed since the first one, so a late
     callback is caught up and the simulated time keeps pace with the clock. A callback
-    never integrates more than :data:`MAX_CATCH_UP` seconds of steps: after a longer
-    stall (an overloaded machine, a debugger) the simulation pauses for the excess
-    instead of integrating a long burst on a stale input. Such stalls are warned about
-    at most once per :data:`STALL_REPORT_PERIOD` with their count, total and longest
-    since the previous warning (a busy shared machine stalls a 1 kHz Python callback
-    every few seconds, at rest too), and counted in ``/diagnostics``.
+    never integrates more than :data:`MAX_CATCH_UP` seconds of steps (input
+    ``setpoint``): after a longer stall (an overloaded machine, a debugger) the
+    simulation pauses for the excess instead of integrating a long burst on a stale
+    input. With input ``trajectory`` the input of every step is known, so a callback
+    catches up exactly on up to :data:`MAX_TRAJECTORY_CATCH_UP` seconds, and a stall of
+    the plant shorter than that changes nothing of the motion (a pause would skip that
+    part of the trajectory: the trolley jumps ahead and the load swings). Such stalls
+    are warned about at most once per :data:`STALL_REPORT_PERIOD` with their count,
+    total and longest since the previous warning (a busy shared machine stalls a 1 kHz
+    Python callback every few seconds, at rest too), and counted in ``/diagnostics``.
 
 Input ``setpoint`` (the default)
     Every step takes the latest setpoint received before the step is integrated
@@ -154,6 +158,11 @@ SETPOINT_TIMEOUT = 0.1
 #: ms), so the trolley still integrates every setpoint for as long as it was current;
 #: beyond it the simulation pauses rather than run a long burst on a stale input.
 MAX_CATCH_UP = 0.05
+#: Most simulated time [s] that one callback integrates following a trajectory, whose
+#: reference is known for every step: a second of steps takes about 20 ms on the
+#: quintuple rig (the steps and their joint_states), and covers the stalls of a loaded
+#: machine.
+MAX_TRAJECTORY_CATCH_UP = 1.0
 #: Shortest interval [s] between two warnings about ignored setpoints or trajectories.
 WARN_PERIOD = 1.0
 #: Shortest interval [s] between two warnings about stalls (each with a count).
@@ -236,7 +245,8 @@ class PlantNode(TableNode):
     setpoints : int
         Valid setpoints received so far.
     dropped_steps : int
-        Steps not integrated because a callback was more than :data:`MAX_CATCH_UP` late.
+        Steps not integrated because a callback was later than its catch-up bound
+        (:data:`MAX_CATCH_UP`; :data:`MAX_TRAJECTORY_CATCH_UP` following a trajectory).
     stalls : int
         Callbacks that dropped steps.
     trajectories : int
@@ -256,7 +266,8 @@ class PlantNode(TableNode):
         self.pendulum = self.plant.pendulum
         self.rate = cfg.rate
         self._dt = 1.0 / cfg.rate
-        self._max_steps = max(1, int(MAX_CATCH_UP * cfg.rate))
+        catch_up = MAX_TRAJECTORY_CATCH_UP if self.input == 'trajectory' else MAX_CATCH_UP
+        self._max_steps = max(1, int(catch_up * cfg.rate))
         self._states = self.gantry.rest(cfg.initial_positions)
         # The reference of each axis: the latest setpoint and the clock time [ns] it holds
         # for (one time for all axes: one message carries them).
