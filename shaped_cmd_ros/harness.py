@@ -40,7 +40,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import joystick
 from .config import PlantConfig, ShaperConfig
-from .nodes.plant import MAX_CATCH_UP, TRAJECTORY_QOS, PlantNode
+from .nodes.plant import MAX_TRAJECTORY_CATCH_UP, TRAJECTORY_QOS, PlantNode
 from .nodes.shaper import ShaperNode
 from .runs import Run, swing_after
 
@@ -187,8 +187,9 @@ def _rig(context, shaper: ShaperConfig, plant: PlantConfig, planner, namespace: 
     Shaper and plant share a :class:`StallFreeClock` with a gap of one setpoint period, so
     that a stall of the process pauses both rather than making the plant miss setpoints
     (with the plant's input ``trajectory``, the plant has one of its own with a gap of
-    :data:`~.nodes.plant.MAX_CATCH_UP`). With ``record_clock`` the recorder reads the
-    shared clock too (:class:`Recorder`). Everything is destroyed on the way out.
+    :data:`~.nodes.plant.MAX_TRAJECTORY_CATCH_UP`, what it catches up on exactly). With
+    ``record_clock`` the recorder reads the shared clock too (:class:`Recorder`).
+    Everything is destroyed on the way out.
     """
     clock = StallFreeClock(1.0 / shaper.sample_rate)
     # Following setpoints, the plant must pause with the stream: one clock for both.
@@ -198,7 +199,7 @@ def _rig(context, shaper: ShaperConfig, plant: PlantConfig, planner, namespace: 
     # travels would shift); the stream keeps a clock that never stalls it (a stall of the
     # stream re-sends the move shifted, which the plant would follow).
     trajectory = plant.input == 'trajectory'
-    plant_clock = StallFreeClock(MAX_CATCH_UP) if trajectory else clock
+    plant_clock = StallFreeClock(MAX_TRAJECTORY_CATCH_UP) if trajectory else clock
     nodes = [
         ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
                    parameter_overrides=_overrides(shaper)),
