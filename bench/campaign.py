@@ -16,8 +16,10 @@ and status). Each scenario prints one line of figures:
 * ``bad_requests``: a SetParameters request of type 99, 1000 natural frequencies, a goal
   of 1e9 m within wide limits: the shaper still streams, and how long each took.
 
-Run after ``make setup``: ``python bench/campaign.py [--moves N]`` (``make bench`` runs
-it with the default). ROS domain of its own (from the pid), localhost only. It takes
+Run after ``make setup``: ``python bench/campaign.py [--moves N] [--only soak,flood]
+[--input trajectory]`` (``make bench`` runs it with the defaults: every scenario; the
+soak's plant following ``setpoint``, or with ``--input trajectory`` the shaper's
+``joint_trajectory``). ROS domain of its own (from the pid), localhost only. It takes
 several minutes: it runs in real time.
 """
 
@@ -149,8 +151,8 @@ def move_and_settle(op: Operator, goal: float, timeout: float = 30.0):
     return abs(window[-1][1] - goal), max(s[3] for s in window)
 
 
-def soak(op: Operator, moves: int) -> str:
-    shaper, plant = start('shaper_node'), start('plant_node')
+def soak(op: Operator, moves: int, plant_input: str = 'setpoint') -> str:
+    shaper, plant = start('shaper_node'), start('plant_node', '-p', f'input:={plant_input}')
     try:
         connected(op)
         rows = [move_and_settle(op, GOAL * ((k + 1) % 2)) for k in range(moves)]
@@ -158,9 +160,9 @@ def soak(op: Operator, moves: int) -> str:
         stop(shaper), stop(plant)
     err, swing = np.array(rows).T
     deg = np.degrees(swing)
-    return (f'soak      {moves} moves: trolley error at the goal max {err.max():.2e} m; '
-            f'swing after the move first {deg[0]:.3f} deg, last {deg[-1]:.3f}, median '
-            f'{np.median(deg):.3f}, max {deg.max():.3f}')
+    return (f'soak      {moves} moves, input {plant_input}: trolley error at the goal max '
+            f'{err.max():.2e} m; swing after the move first {deg[0]:.3f} deg, last '
+            f'{deg[-1]:.3f}, median {np.median(deg):.3f}, max {deg.max():.3f}')
 
 
 def flood(op: Operator, method: str) -> str:
@@ -281,10 +283,22 @@ def bad_requests(op: Operator) -> str:
             f'still streaming: {alive}')
 
 
+SCENARIOS = ('bad_requests', 'sigstop', 'kill9', 'race', 'flood', 'soak')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--moves', type=int, default=150, help='moves of the soak')
+    parser.add_argument('--only', default=','.join(SCENARIOS),
+                        help='comma-separated scenarios to run (default: all): '
+                        + ', '.join(SCENARIOS))
+    parser.add_argument('--input', choices=('setpoint', 'trajectory'), default='setpoint',
+                        help="the soak's plant input")
     args = parser.parse_args()
+    only = args.only.split(',')
+    unknown = sorted(set(only) - set(SCENARIOS))
+    if unknown:
+        parser.error(f"unknown scenario {unknown[0]!r}: expected {', '.join(SCENARIOS)}")
     if not (LIB / 'shaper_node').exists():
         print(f'{LIB} is missing: run make setup', file=sys.stderr)
         return 1
@@ -292,15 +306,17 @@ def main() -> int:
     lines = []
     try:
         for scenario in (bad_requests, sigstop, kill9, race):
-            op.setpoints.clear(), op.states.clear()
-            lines.append(scenario(op))
-            print(lines[-1], flush=True)
-        for method in ('pic', 'zvd', 'torb'):
+            if scenario.__name__ in only:
+                op.setpoints.clear(), op.states.clear()
+                lines.append(scenario(op))
+                print(lines[-1], flush=True)
+        for method in ('pic', 'zvd', 'torb') if 'flood' in only else ():
             lines.append(flood(op, method))
             print(lines[-1], flush=True)
-        op.setpoints.clear(), op.states.clear()
-        lines.append(soak(op, args.moves))
-        print(lines[-1], flush=True)
+        if 'soak' in only:
+            op.setpoints.clear(), op.states.clear()
+            lines.append(soak(op, args.moves, args.input))
+            print(lines[-1], flush=True)
     finally:
         op.close()
     return 0
