@@ -16,15 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .move import Move, PolySegment
+from .timebase import STALL_PERIODS as STALL_PERIODS  # re-exported: the stream's policy
+from .timebase import TimeBase
 
 #: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
 LIMIT_TOLERANCE = 1e-9
 #: Replanning attempts for one goal before it is refused (each doubles the lead time).
 RETARGET_ATTEMPTS = 6
-#: Gap between two samples of a move, in sample periods, beyond which the stream counts
-#: a stall of its own thread and shifts the move's time base (see :meth:`Stream.sample`).
-#: Timer jitter on a busy machine stays well below (p99 about one period).
-STALL_PERIODS = 5
 
 
 class GoalRejected(ValueError):
@@ -66,7 +64,7 @@ class Stream:
         self._lock = threading.Lock()
         self._move = Move.rest(position)
         self._moving = False
-        self._start = clock()
+        self._time = TimeBase(clock(), period)
         self._planner = None
         # time_from_start of the latest sample of the current move: a retarget may only
         # switch after it.
@@ -74,16 +72,26 @@ class Stream:
         # Duration of the latest retarget computation on the clock [s]; the first guess
         # covers a PIC of several modes on a slow machine.
         self._retarget_cost = 0.05
-        self._last_sample = None  # clock time of the latest sample of a move [s]
         self.last_move: Move | None = None
         # Operator assist: (velocity, limits) of the latest accepted request and its
         # clock time, while the motion is the assist's; None otherwise.
         self._request = None
         self._request_time = -math.inf
-        #: Stalls of the stream (gaps beyond :data:`STALL_PERIODS`) and the time the
-        #: moves were shifted by for them [s].
-        self.stalls = 0
-        self.stalled_time = 0.0
+
+    @property
+    def stalls(self) -> int:
+        """Return the stalls of the stream so far (gaps beyond :data:`STALL_PERIODS`)."""
+        return self._time.stalls
+
+    @property
+    def stalled_time(self) -> float:
+        """Return the time [s] the moves were shifted by for the stalls."""
+        return self._time.stalled_time
+
+    @property
+    def _start(self) -> float:
+        """Return the clock time [s] of the current move's t = 0."""
+        return self._time.start
 
     @property
     def moving(self) -> bool:
@@ -103,31 +111,17 @@ class Stream:
     def sample(self) -> tuple[Setpoint, bool]:
         """Return the setpoint for the present, and True if it ended the move.
 
-        The time is rounded to whole nanoseconds before sampling, as
-        ``time_from_start`` carries it, so that the published message is the move's
-        exact value at the published time.
-
-        Stalls: when the stream itself was held up for more than :data:`STALL_PERIODS`
-        periods during a move (a paused process, a starved thread), the move's time base
-        is shifted by the gap less one period, so the stream resumes one sample after
-        where it stopped instead of jumping to where the move would be by now (0.15 m
-        after a 0.5 s stall at cruise): a drive sees its setpoint pause, never jump.
-        :attr:`stalls` and :attr:`stalled_time` count them.
+        The time is rounded to whole nanoseconds, and a stall of the stream pauses the
+        move instead of letting it jump (:meth:`.TimeBase.time`); :attr:`stalls` and
+        :attr:`stalled_time` count them.
         """
         with self._lock:
             move = self._move
             now = self._clock()
             if not self._moving:
-                self._last_sample = None
+                self._time.rest()
                 return Setpoint(0.0, move.end_position, 0.0, 0.0), False
-            if self._last_sample is not None and \
-                    now - self._last_sample > STALL_PERIODS * self._period:
-                shift = now - self._last_sample - self._period
-                self._start += shift
-                self.stalls += 1
-                self.stalled_time += shift
-            self._last_sample = now
-            t = round((now - self._start) * 1e9) / 1e9
+            t = self._time.time(now)
             if t >= move.duration and not move.cruising:
                 self._move = Move.rest(move.end_position)
                 self._moving = False
@@ -289,10 +283,9 @@ class Stream:
                     lead = max(2.0 * lead, 2.0 * self._retarget_cost)
                     continue
                 if not moving:
-                    self._start = self._clock()
+                    self._time.restart(self._clock())
                     self._planner = planner
                     self._last_t = -math.inf
-                    self._last_sample = None
                 self._move = new
                 self._moving = True
                 self.last_move = new
