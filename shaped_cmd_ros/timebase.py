@@ -42,6 +42,10 @@ class TimeBase:
         self.start = now
         self._last_sample = None
 
+    def advance(self, duration: float) -> None:
+        """Put t = 0 ``duration`` [s] later: the next move starts where this one ended."""
+        self.start += duration
+
     def rest(self) -> None:
         """Note a sample at rest: the time between moves is no stall."""
         self._last_sample = None

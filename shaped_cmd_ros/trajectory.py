@@ -42,6 +42,41 @@ def points(move: Move, rate: float) -> tuple[np.ndarray, ...]:
         Points per second inside shaped segments [Hz], > 0.
 
     """
+    t = point_times(move, rate)
+    p, v, a = move.sample(t)
+    return t, p, v, a
+
+
+def joint_points(moves, rate: float) -> tuple[np.ndarray, ...]:
+    """Return (t [s], p, v, a) of the points that describe several joints' moves at once.
+
+    The points of one trajectory message are shared by its joints: t is the union of
+    every move's :func:`point_times`, and each move is sampled exactly there (a move
+    that ended holds its end at rest). Each joint's own points are among them, and a
+    point added inside a polynomial piece is that polynomial's exact value, so the
+    quintic interpolation reproduces each joint as :func:`points` alone would.
+
+    Parameters
+    ----------
+    moves : sequence of Move
+        One per joint, on one time base (t = 0 is the start of each).
+    rate : float
+        Points per second inside shaped segments [Hz], > 0.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        t (K,), then position [m], velocity [m/s], acceleration [m/s^2], each (K, J):
+        one column per joint, in the order of ``moves``.
+
+    """
+    t = np.unique(np.concatenate([point_times(move, rate) for move in moves]))
+    samples = [move.sample(t) for move in moves]
+    return (t,) + tuple(np.stack(x, axis=-1) for x in zip(*samples, strict=True))
+
+
+def point_times(move: Move, rate: float) -> np.ndarray:
+    """Return the sorted times [s] of :func:`points` of ``move`` at ``rate`` [Hz], > 0."""
     if not rate > 0.0:
         raise ValueError(f'rate: must be > 0 Hz, got {rate!r}')
     times = [move.starts]
@@ -52,9 +87,7 @@ def points(move: Move, rate: float) -> tuple[np.ndarray, ...]:
             times.append(np.arange(k0, k1) / rate)
     left = [move.starts[i + 1] - STEP for i, seg in enumerate(move.segments)
             if _end_acceleration(seg) != _next_acceleration(move, i)]
-    t = np.unique(np.concatenate(times + [np.array(left)]))
-    p, v, a = move.sample(t)
-    return t, p, v, a
+    return np.unique(np.concatenate(times + [np.array(left)]))
 
 
 def _end_acceleration(seg) -> float:

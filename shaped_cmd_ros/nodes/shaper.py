@@ -211,10 +211,20 @@ def trajectory_message(move: Move, stamp_ns: int, joint_name: str, rate: float,
 
     The points are :func:`shaped_cmd_ros.trajectory.points` at ``rate`` [Hz].
     """
-    t, p, v, a = (x.tolist() for x in trajectory.points(move, rate))
-    msg = JointTrajectory(joint_names=[joint_name])
+    return joints_trajectory_message((move,), stamp_ns, (joint_name,), rate, clock_type)
+
+
+def joints_trajectory_message(moves, stamp_ns: int, joint_names, rate: float,
+                              clock_type=ClockType.ROS_TIME) -> JointTrajectory:
+    """Return one move per joint as a JointTrajectory that starts at ``stamp_ns`` [ns].
+
+    The points are :func:`shaped_cmd_ros.trajectory.joint_points` at ``rate`` [Hz]:
+    each point has one entry per joint, in the order of ``joint_names``.
+    """
+    t, p, v, a = (x.tolist() for x in trajectory.joint_points(moves, rate))
+    msg = JointTrajectory(joint_names=list(joint_names))
     msg.header.stamp = Time(nanoseconds=stamp_ns, clock_type=clock_type).to_msg()
-    msg.points = [JointTrajectoryPoint(positions=[pk], velocities=[vk], accelerations=[ak],
+    msg.points = [JointTrajectoryPoint(positions=pk, velocities=vk, accelerations=ak,
                                        time_from_start=_duration(tk))
                   for tk, pk, vk, ak in zip(t, p, v, a, strict=True)]
     return msg
