@@ -46,6 +46,7 @@ setup(
     entry_points={
         'console_scripts': [
             'shaper_node = shaped_cmd_ros.entry:shaper_node',
+            'shaper_xy_node = shaped_cmd_ros.entry:shaper_xy_node',
             'plant_node = shaped_cmd_ros.entry:plant_node',
             'design = shaped_cmd_ros.entry:design',
             'demo = shaped_cmd_ros.entry:demo',

@@ -28,6 +28,11 @@ def shaper_node() -> int:
     return _launch('shaped_cmd_ros.nodes.shaper')
 
 
+def shaper_xy_node() -> int:
+    """Run ``shaper_xy_node``."""
+    return _launch('shaped_cmd_ros.nodes.shaper_xy')
+
+
 def plant_node() -> int:
     """Run ``plant_node``."""
     return _launch('shaped_cmd_ros.nodes.plant')

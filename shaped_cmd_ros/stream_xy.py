@@ -108,6 +108,7 @@ class XYStream:
         self._next = None
         self._next_planner = None
         self._motion = self._move  # what is streamed from t = 0: the move, then the queued
+        #: The latest move started (a queued one once it starts), None before any.
         self.last_move: XYMove | None = None
         #: Moves started so far, a queued one's included when it starts.
         self.started = 0
@@ -161,7 +162,7 @@ class XYStream:
                 t = self._time.time(now)
                 self._move, self._planner = self._next, self._next_planner
                 self._next = self._next_planner = None
-                self._motion = self._move
+                self._motion = self.last_move = self._move
                 self.started += 1
             move = self._move
             if t >= move.duration:
@@ -242,9 +243,9 @@ class XYStream:
                 else:
                     self._time.restart(self._clock())
                     self._move, self._planner, self._moving = new, planner, True
+                    self.last_move = new
                     self.started += 1
                 self._motion = motion
-                self.last_move = new
                 return new
         raise GoalRejected(f'queueing the move to {list(goal)} m kept missing the end of '
                            'the move in progress')

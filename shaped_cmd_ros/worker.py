@@ -23,7 +23,7 @@ POLL = 0.05
 
 
 class DesignWorker:
-    """Runs :func:`~shaped_cmd_ros.planners.make_planner` in a worker process.
+    """Runs a design (:func:`~shaped_cmd_ros.planners.make_planner`) in a worker process.
 
     Parameters
     ----------
@@ -43,8 +43,12 @@ class DesignWorker:
                 max_workers=1, mp_context=self._context)
         return self._pool
 
-    def design(self, cfg, timeout: float = DESIGN_TIMEOUT):
-        """Return ``make_planner(cfg)``, designed in the worker process.
+    def design(self, cfg, timeout: float = DESIGN_TIMEOUT, build=make_planner):
+        """Return ``build(cfg)``, designed in the worker process.
+
+        ``build`` is a module-level function (it is sent to the worker by name):
+        ``make_planner`` for one axis, :func:`shaped_cmd_ros.planners.xy.from_config` for
+        two.
 
         Raises
         ------
@@ -53,7 +57,7 @@ class DesignWorker:
             died, or a cancel.
 
         """
-        future = self._executor().submit(make_planner, cfg)
+        future = self._executor().submit(build, cfg)
         waited = 0.0
         while True:
             try:

@@ -227,3 +227,12 @@ def build(cfg_x, cfg_y) -> XYPlanner | PerAxisPlanner:
     same = (np.array_equal(mx.omega, my.omega) and np.array_equal(mx.zeta, my.zeta)
             and all(getattr(cfg_x, n) == getattr(cfg_y, n) for n in DESIGN_OPTIONS))
     return XYPlanner(x, x if same else make_planner(cfg_y), limits)
+
+
+def from_config(cfg) -> XYPlanner | PerAxisPlanner:
+    """Return :func:`build` of an :class:`~shaped_cmd_ros.config.XYShaperConfig`'s axes.
+
+    A module-level function of one argument, for the design process
+    (:class:`~shaped_cmd_ros.worker.DesignWorker`).
+    """
+    return build(cfg.x, cfg.y)
