@@ -1,6 +1,8 @@
 """Parameter validation and ``--ros-args`` parsing shared by the nodes and the tools."""
 
+import dataclasses
 import math
+import os
 
 import pytest
 
@@ -10,6 +12,7 @@ from shaped_cmd_ros.config import (
     ConfigError,
     PlantConfig,
     ShaperConfig,
+    XYShaperConfig,
     load_params_file,
     parse_ros_args,
     ros_args_without_parameters,
@@ -169,3 +172,69 @@ def test_a_running_node_may_leave_initial_position_outside_new_limits():
         ShaperConfig.from_values(values)
     assert ShaperConfig.from_values(values, start_within_limits=False).position_limits == \
         (1.0, 2.0)
+
+
+# -- the two-axis shaper ------------------------------------------------------------------
+
+XY = {'natural_frequencies': [4.71, 10.3], 'max_acceleration': [0.9], 'max_velocity': [0.3]}
+
+
+def test_xy_one_value_serves_both_axes_and_y_takes_the_modes_of_x_by_default():
+    cfg = XYShaperConfig.from_values(XY)
+    # The axes differ in their joint names only.
+    assert dataclasses.replace(cfg.y, joint_name='trolley_x') == cfg.x
+    assert (cfg.x.max_acceleration, cfg.y.max_acceleration) == (0.9, 0.9)
+    assert (cfg.x.max_velocity, cfg.y.max_velocity) == (0.3, 0.3)
+    assert cfg.y.natural_frequencies == (4.71, 10.3) and cfg.y.damping_ratios == (0.0,)
+    assert cfg.joint_names == ('trolley_x', 'trolley_y')
+    assert (cfg.x.initial_position, cfg.y.initial_position) == (0.0, 0.0)
+    assert cfg.x.position_limits == cfg.y.position_limits == ()
+    # A single number is the one value for both, as the ROS parameter may be given.
+    assert XYShaperConfig.from_values({**XY, 'max_velocity': 0.3}) == cfg
+
+
+def test_xy_values_per_axis():
+    cfg = XYShaperConfig.from_values({
+        **XY, 'max_acceleration': [0.9, 0.5], 'max_velocity': [0.3, 0.25],
+        'natural_frequencies_y': [3.13], 'damping_ratios_y': [0.02],
+        'initial_position': [0.1, -0.2], 'position_limits': [-1.0, 1.0, -0.5, 0.5],
+        'joint_names': ['bridge', 'trolley']})
+    assert (cfg.x.max_acceleration, cfg.y.max_acceleration) == (0.9, 0.5)
+    assert (cfg.x.max_velocity, cfg.y.max_velocity) == (0.3, 0.25)
+    assert cfg.x.natural_frequencies == (4.71, 10.3) and cfg.x.damping_ratios == (0.0,)
+    assert cfg.y.natural_frequencies == (3.13,) and cfg.y.damping_ratios == (0.02,)
+    assert (cfg.x.initial_position, cfg.y.initial_position) == (0.1, -0.2)
+    assert (cfg.x.position_limits, cfg.y.position_limits) == ((-1.0, 1.0), (-0.5, 0.5))
+    assert cfg.joint_names == ('bridge', 'trolley') and cfg.axes == (cfg.x, cfg.y)
+
+
+@pytest.mark.parametrize('change, name, words', [
+    ({'max_velocity': [0.3, 0.2, 0.1]}, 'max_velocity', r'expected \[x, y\] or one value'),
+    ({'max_acceleration': [0.9, -1.0]}, 'max_acceleration', 'must be > 0'),
+    ({'max_velocity': [0.0, 0.3]}, 'max_velocity', 'must be > 0'),
+    ({'natural_frequencies_y': [-1.0]}, 'natural_frequencies_y', r'\(axis y\)'),
+    ({'damping_ratios_y': [1.5]}, 'damping_ratios_y', r'\(axis y\)'),
+    ({'damping_ratios': [0.1, 0.1, 0.1]}, 'damping_ratios', r'\(axis x\)'),
+    ({'position_limits': [-1.0, 1.0]}, 'position_limits',
+     r'expected \[x_min, x_max, y_min, y_max\]'),
+    ({'position_limits': [-1.0, 1.0, 0.5, -0.5]}, 'position_limits', r'min < max.*\(axis y\)'),
+    ({'position_limits': [0.5, 1.0, -1.0, 1.0]}, 'initial_position', r'\(axis x\)'),
+    ({'initial_position': [0.0]}, 'initial_position', r'expected \[x, y\]'),
+    ({'joint_names': ['a']}, 'joint_names', r'expected \[x, y\]'),
+    ({'joint_names': ['a', 'a']}, 'joint_names', 'two different names'),
+    ({'joint_names': ['a', '']}, 'joint_names', 'two different names'),
+    ({'velocity_timeout': 0.5}, 'velocity_timeout', 'unknown parameter'),
+])
+def test_bad_xy_values_name_the_parameter_and_the_axis(change, name, words):
+    with pytest.raises(ConfigError, match=words) as info:
+        XYShaperConfig.from_values({**XY, **change})
+    assert info.value.name == name
+    assert str(info.value).startswith(f"parameter '{name}': ")
+
+
+def test_the_gantry_file_is_a_valid_two_axis_configuration():
+    gantry = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                          'config', 'xy_gantry.yaml')
+    cfg = XYShaperConfig.from_values(load_params_file(gantry, 'shaper_xy'))
+    assert (cfg.x.max_velocity, cfg.y.max_velocity) == (0.3, 0.25)
+    assert cfg.x.natural_frequencies == cfg.y.natural_frequencies

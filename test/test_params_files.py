@@ -29,6 +29,7 @@ from shaped_cmd_ros.cli import design
 from shaped_cmd_ros.config import (
     PLANT_PARAMS,
     SHAPER_PARAMS,
+    XY_SHAPER_PARAMS,
     PlantConfig,
     ShaperConfig,
     load_params_file,
@@ -276,6 +277,7 @@ def test_a_dump_loads_back_into_both_nodes_and_design(
 @pytest.mark.ros
 @pytest.mark.parametrize('exe, table, topics', [
     ('shaper_node', SHAPER_PARAMS, ('goal', 'setpoint', 'status')),
+    ('shaper_xy_node', XY_SHAPER_PARAMS, ('goal_xy', 'setpoint', 'joint_trajectory', 'status')),
     ('plant_node', PLANT_PARAMS, ('setpoint', 'joint_states'))])
 def test_help_lists_parameters_and_topics(exe, table, topics):
     proc = subprocess.run([installed.executable(exe), '--help'], env=installed.env(),
@@ -284,16 +286,18 @@ def test_help_lists_parameters_and_topics(exe, table, topics):
     lines = proc.stdout.splitlines()
     assert lines[0].startswith(f'usage: {exe} ')
     for param in table:  # name, type, default (or required) and the units of the table
-        row = next(line.split() for line in lines if line.split()[:1] == [param.name])
+        line = next(line for line in lines if line.split()[:1] == [param.name])
+        row = line.split()
         assert row[1] == param.kind and param.description.split()[0] in row
-        assert row[2] == ('required' if param.default is None else
-                          str(param.default).lower().replace("'", ''))
+        default = ('required' if param.default is None else
+                   str(param.default).lower().replace("'", ''))  # a list has spaces
+        assert line.split(f'  {param.kind}  ', 1)[1].lstrip().startswith(default + '  ')
     for topic in topics:
         assert any(line.split()[:1] == [topic] for line in lines), topic
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('exe', ['shaper_node', 'plant_node'])
+@pytest.mark.parametrize('exe', ['shaper_node', 'shaper_xy_node', 'plant_node'])
 def test_a_malformed_override_is_one_error_line(exe):
     proc = subprocess.run([installed.executable(exe), '--ros-args', '-p', 'rate'],
                           env=installed.env(), capture_output=True, text=True, timeout=60)
@@ -304,9 +308,10 @@ def test_a_malformed_override_is_one_error_line(exe):
 @pytest.mark.ros
 @pytest.mark.parametrize('exe, config, fqn', [
     ('plant_node', 'sloshing_container.yaml', '/plant'),  # shaper only
+    ('shaper_xy_node', 'quintuple_pendulum.yaml', '/shaper_xy'),  # one-axis sections only
     ('shaper_node', 'quintuple_pendulum.yaml', '/crane1/other')])
 def test_a_params_file_without_the_nodes_section_is_one_error_line(exe, config, fqn):
-    extra = ['-r', '__ns:=/crane1', '-r', '__node:=other'] if fqn != '/plant' else []
+    extra = ['-r', '__ns:=/crane1', '-r', '__node:=other'] if fqn.startswith('/crane1') else []
     proc = subprocess.run(
         [installed.executable(exe), '--ros-args', '--params-file',
          os.path.join(installed.CONFIG, config), *extra],
