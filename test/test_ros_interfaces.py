@@ -37,6 +37,7 @@ from shaped_cmd_ros.trajectory import points
 pytestmark = pytest.mark.ros
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
+GANTRY = os.path.join(installed.CONFIG, 'xy_gantry.yaml')
 SHAPER = load_params_file(QUINTUPLE, 'shaper')
 PLANT = load_params_file(QUINTUPLE, 'plant')
 CFG = ShaperConfig.from_values(SHAPER)
@@ -128,14 +129,16 @@ def test_the_plants_subscription_takes_overrides_too(ros_context):
         node.destroy_node()
 
 
-def test_a_bad_qos_override_is_one_error_line():
+@pytest.mark.parametrize('exe, config', [('shaper_node', QUINTUPLE),
+                                         ('shaper_xy_node', GANTRY)])
+def test_a_bad_qos_override_is_one_error_line(exe, config):
     proc = subprocess.run(
-        [installed.executable('shaper_node'), '--ros-args', '--params-file', QUINTUPLE,
+        [installed.executable(exe), '--ros-args', '--params-file', config,
          '-p', 'qos_overrides./setpoint.publisher.reliability:=sometimes'],
         env=installed.env(), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count('\n') == 1, proc.stderr
-    assert "shaper_node: error: parameter 'qos_overrides./setpoint.publisher'" in proc.stderr
+    assert f"{exe}: error: parameter 'qos_overrides./setpoint.publisher'" in proc.stderr
 
 
 # -- 2. /diagnostics and 3. stalls -----------------------------------------------------

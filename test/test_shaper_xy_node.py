@@ -9,10 +9,13 @@ two-axis planner, ``Move.sample``, ``trajectory.joint_points``).
 
 import math
 import os
+import signal
+import subprocess
 
 import installed
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -303,3 +306,36 @@ def test_goal_xy_and_setpoint_through_the_middleware(
     wait_until(lambda: not node.stream.moving and list(got[-1].positions) == [0.2, 0.1],
                timeout=30.0, message='not at rest at the goal')
     assert trajectories[-1].joint_names == ['trolley_x', 'trolley_y']
+
+
+@pytest.mark.slow
+def test_the_executable_ends_the_move_in_progress_on_sigterm_then_exits(
+        ros_context, spin_in_background, wait_until):
+    """SIGTERM mid-move, a goal queued: the move ends at rest at its goal, exit code 0."""
+    probe = Node('probe_exe', context=ros_context)
+    got, statuses = [], []
+    probe.create_subscription(JointTrajectoryPoint, 'setpoint', got.append,
+                              QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+    probe.create_subscription(DiagnosticStatus, 'status', statuses.append, QoSProfile(
+        depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    goal = probe.create_publisher(Point, 'goal_xy', 10)
+    spin_in_background(probe)
+    proc = subprocess.Popen(
+        [installed.executable('shaper_xy_node'), '--ros-args', '--params-file', GANTRY],
+        env=installed.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: goal.get_subscription_count() > 0 and got, 60.0,
+                   'the node did not start')
+        goal.publish(Point(x=0.8, y=0.6))
+        wait_until(lambda: _t(got[-1]) > 0.5, 30.0, 'no move')
+        goal.publish(Point(x=0.0, y=0.0))  # queued, then dropped by the signal
+        wait_until(lambda: any(kv.key == 'queued' and kv.value == '[0.0, 0.0]'
+                               for kv in statuses[-1].values), 30.0, 'not queued')
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert 'Traceback' not in err and 'the queued goal dropped' in err, err
+    wait_until(lambda: list(got[-1].positions) == [0.8, 0.6], 5.0, 'not at rest at the goal')
+    assert list(got[-1].velocities) == [0.0, 0.0]
