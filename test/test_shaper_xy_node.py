@@ -28,6 +28,7 @@ from shaped_cmd_ros.nodes.shaper_xy import ShaperXYNode
 from shaped_cmd_ros.nodes.streaming import SHUTDOWN_TIMEOUT
 from shaped_cmd_ros.planners.xy import build
 from shaped_cmd_ros.stream_xy import chain
+from shaped_cmd_ros.timebase import STALL_PERIODS
 from shaped_cmd_ros.trajectory import joint_points, quintic_sample
 
 pytestmark = pytest.mark.ros
@@ -235,6 +236,25 @@ def test_different_modes_both_axes_finish_together_within_their_limits(
         assert np.max(np.abs(a[:, i])) <= axis.max_acceleration * LIMIT
     last = [int(np.flatnonzero(v[:, i])[-1]) for i in range(2)]
     assert last[0] == last[1] == len(v) - 2  # both move up to the last period
+
+
+def test_a_stall_pauses_the_move_and_re_sends_it_shifted_by_the_stall(make_node,
+                                                                       manual_clock):
+    node = make_node()
+    node._on_goal(Point(x=0.8, y=0.6))
+    sent = node.rec['trajectory'].messages[-1].header.stamp
+    before = ticks(node, manual_clock, 100)[-1]
+    manual_clock.now += 10 * STALL_PERIODS * PERIOD
+    after = ticks(node, manual_clock, 1)[0]
+    assert _t(after) == pytest.approx(_t(before) + PERIOD, abs=1e-9)  # paused, no jump
+    node._on_stall()
+    shifted = node.rec['trajectory'].messages[-1].header.stamp
+    shift = (shifted.sec - sent.sec) * 10 ** 9 + shifted.nanosec - sent.nanosec
+    assert shift == pytest.approx(node.stream.stalled_time * 1e9, abs=2)
+    node.publish_status()  # as its one-second timer does
+    assert status(node)['stalls'] == '1'
+    diagnostics = {kv.key: kv.value for kv in node.publish_diagnostics().status[0].values}
+    assert diagnostics['stalls'] == '1' and diagnostics['state'] == 'moving'
 
 
 def test_joint_trajectory_reproduces_each_axis_under_quintic_interpolation(
