@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.planners import make_planner
-from shaped_cmd_ros.trajectory import points, quintic_sample
+from shaped_cmd_ros.trajectory import joint_points, point_times, points, quintic_sample
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 CFG = ShaperConfig.from_values(load_params_file(QUINTUPLE, 'shaper'), any_method=True)
@@ -70,3 +70,24 @@ def test_the_spline_meets_its_points_and_is_a_quintic_hermite(data, h):
     t = np.linspace(0.0, 2.0, 101)
     got = quintic_sample(x, c(x), c.deriv()(x), c.deriv(2)(x), t)[0]
     np.testing.assert_allclose(got, c(t), rtol=0, atol=1e-12)
+
+
+def test_joint_points_share_every_joints_points_and_sample_each_exactly():
+    x = make_planner(CFG).plan(0.0, 0.55)
+    y = make_planner(CFG.for_method('torb')).plan(0.2, -0.3)  # ends earlier, then rests
+    tp, p, v, a = joint_points((x, y), 50.0)
+    assert p.shape == v.shape == a.shape == (tp.size, 2)
+    for i, move in enumerate((x, y)):
+        assert set(point_times(move, 50.0)) <= set(tp)
+        for got, want in zip((p[:, i], v[:, i], a[:, i]), move.sample(tp), strict=True):
+            np.testing.assert_array_equal(got, want)
+    # One joint alone: the points of points().
+    for got, want in zip(joint_points((x,), 50.0), points(x, 50.0), strict=True):
+        np.testing.assert_array_equal(np.squeeze(got), want)
+    # The extra points of the other joint leave each one's interpolation as good as alone.
+    t = np.linspace(0.0, max(x.duration, y.duration), 20001)
+    for i, move in enumerate((x, y)):
+        got = quintic_sample(tp, p[:, i], v[:, i], a[:, i], t)[0]
+        alone = quintic_sample(*points(move, 50.0), t)[0]
+        exact = move.sample(t)[0]
+        assert np.max(np.abs(got - exact)) <= np.max(np.abs(alone - exact)) + 1e-12
