@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from shaped_cmd_ros.config import PLANT_PARAMS, SHAPER_PARAMS
+from shaped_cmd_ros.config import PLANT_PARAMS, SHAPER_PARAMS, XY_SHAPER_PARAMS
 
 README = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                       'README.md')
@@ -38,8 +38,10 @@ def shown(default) -> str:
     return repr(default)
 
 
-@pytest.mark.parametrize('heading, params', [('### `shaper` (and `design`)', SHAPER_PARAMS),
-                                             ('### `plant`', PLANT_PARAMS)])
+@pytest.mark.parametrize('heading, params', [
+    ('### `shaper` (and `design`)', SHAPER_PARAMS),
+    ('### `shaper_xy` (and `design --goal-xy`)', XY_SHAPER_PARAMS),
+    ('### `plant`', PLANT_PARAMS)])
 def test_the_parameter_tables_are_the_declared_ones(heading, params):
     rows = table(heading)
     assert set(rows) == {p.name for p in params}
