@@ -60,8 +60,22 @@ class XYMove:
         return tuple(np.stack([a, b], axis=-1) for a, b in zip(x, y, strict=True))
 
 
+class _TwoAxes:
+    """What the two-axis planners report of their axes' planners ``x`` and ``y``."""
+
+    @property
+    def method(self) -> str:
+        """Return the registry name of the method (the same on both axes)."""
+        return self.x.method
+
+    @property
+    def command_length(self) -> float:
+        """Return the longer of the axes' command lengths [s]."""
+        return max(self.x.command_length, self.y.command_length)
+
+
 @dataclass(frozen=True)
-class XYPlanner:
+class XYPlanner(_TwoAxes):
     """Plans two-axis moves from the two axes' PIC/WIC designs and limits.
 
     Attributes
@@ -77,16 +91,6 @@ class XYPlanner:
     x: ShapedPlanner
     y: ShapedPlanner
     limits: tuple
-
-    @property
-    def method(self) -> str:
-        """Return the registry name of the method (the same on both axes)."""
-        return self.x.method
-
-    @property
-    def command_length(self) -> float:
-        """Return the longer of the axes' command lengths [s]."""
-        return max(self.x.command_length, self.y.command_length)
 
     @property
     def straight(self) -> bool:
@@ -138,7 +142,7 @@ class XYPlanner:
 
 
 @dataclass(frozen=True)
-class PerAxisPlanner:
+class PerAxisPlanner(_TwoAxes):
     """Plans each axis on its own with its one-axis planner: the per-axis baseline.
 
     Both axes start together; each ends at its own time, the shorter one then at rest.
@@ -147,16 +151,6 @@ class PerAxisPlanner:
     x: object
     y: object
     straight = False
-
-    @property
-    def method(self) -> str:
-        """Return the registry name of the method (the same on both axes)."""
-        return self.x.method
-
-    @property
-    def command_length(self) -> float:
-        """Return the longer of the axes' command lengths [s]."""
-        return max(self.x.command_length, self.y.command_length)
 
     def plan(self, start, goal) -> XYMove:
         """Return each axis's own move from rest at ``start`` to rest at ``goal`` (x, y) [m].
