@@ -17,7 +17,7 @@ import numpy as np
 
 from .move import Move, PolySegment
 from .timebase import STALL_PERIODS as STALL_PERIODS  # re-exported: the stream's policy
-from .timebase import TimeBase
+from .timebase import Stalled, TimeBase
 
 #: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
 LIMIT_TOLERANCE = 1e-9
@@ -46,7 +46,7 @@ class Setpoint:
     acceleration: float
 
 
-class Stream:
+class Stream(Stalled):
     """The current move on a monotonic clock, sampled at the clock's present.
 
     One thread samples (the stream's) while one other thread starts or retargets moves
@@ -83,16 +83,6 @@ class Stream:
         # clock time, while the motion is the assist's; None otherwise.
         self._request = None
         self._request_time = -math.inf
-
-    @property
-    def stalls(self) -> int:
-        """Return the stalls of the stream so far (gaps beyond :data:`STALL_PERIODS`)."""
-        return self._time.stalls
-
-    @property
-    def stalled_time(self) -> float:
-        """Return the time [s] the moves were shifted by for the stalls."""
-        return self._time.stalled_time
 
     @property
     def _start(self) -> float:

@@ -25,7 +25,7 @@ from .config import AXES
 from .move import Move, PolySegment
 from .planners.xy import XYMove
 from .stream import RETARGET_ATTEMPTS, GoalRejected, check_limits
-from .timebase import TimeBase
+from .timebase import Stalled, TimeBase
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def check_limits_xy(move: XYMove, limits, goal) -> None:
             raise GoalRejected(f'{exc} (axis {axis})') from None
 
 
-class XYStream:
+class XYStream(Stalled):
     """The current x-y move on a monotonic clock, sampled at the clock's present.
 
     One thread samples (the stream's) while one other thread starts or queues moves
@@ -132,16 +132,6 @@ class XYStream:
     def planner(self):
         """Return the planner of the move in progress, None when idle."""
         return self._planner if self._moving else None
-
-    @property
-    def stalls(self) -> int:
-        """Return the stalls of the stream so far (see :class:`.TimeBase`)."""
-        return self._time.stalls
-
-    @property
-    def stalled_time(self) -> float:
-        """Return the time [s] the moves were shifted by for the stalls."""
-        return self._time.stalled_time
 
     def sample(self) -> tuple[XYSetpoint, bool]:
         """Return the setpoint for the present, and True if it ended the motion.

@@ -69,3 +69,17 @@ class TimeBase:
             self.stalled_time += shift
         self._last_sample = now
         return round((now - self.start) * 1e9) / 1e9
+
+
+class Stalled:
+    """The stall counts of a stream whose time base is its ``_time`` (a :class:`TimeBase`)."""
+
+    @property
+    def stalls(self) -> int:
+        """Return the stalls of the stream so far (gaps beyond :data:`STALL_PERIODS`)."""
+        return self._time.stalls
+
+    @property
+    def stalled_time(self) -> float:
+        """Return the time [s] the moves were shifted by for the stalls."""
+        return self._time.stalled_time
