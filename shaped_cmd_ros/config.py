@@ -107,7 +107,8 @@ _XY_SHARED = ('sample_rate', 'method', 'natural_frequencies', 'damping_ratios', 
               'command_length', 'max_command_length', 'minimum_time', 'derivative_modes',
               'extra_frequencies', 'frequency_tolerance', 'damping_tolerance',
               'residual_tolerance', 'trajectory_rate')
-#: The axes of the two-axis shaper, in the order of its lists and setpoints.
+#: The axes of a gantry, in the order of the two-axis lists, setpoints, plant states and
+#: joint_states.
 AXES = ('x', 'y')
 
 XY_SHAPER_PARAMS = tuple(p for p in SHAPER_PARAMS if p.name in _XY_SHARED) + (
@@ -454,18 +455,23 @@ class XYShaperConfig:
                        initial_position=v['initial_position'][i],
                        position_limits=v['position_limits'][2 * i:2 * i + 2],
                        joint_name=names[i])
-            renamed = {}
+            renamed, hint = {}, ''
             if axis == 'y' and v['natural_frequencies_y']:
                 own['natural_frequencies'] = v['natural_frequencies_y']
                 renamed['natural_frequencies'] = 'natural_frequencies_y'
             if axis == 'y' and v['damping_ratios_y']:
                 own['damping_ratios'] = v['damping_ratios_y']
                 renamed['damping_ratios'] = 'damping_ratios_y'
+            elif axis == 'y' and v['natural_frequencies_y']:
+                # The y modes take x's damping ratios: an error in them is y's to mend.
+                renamed['damping_ratios'] = 'damping_ratios_y'
+                hint = '; damping_ratios_y is [], so the y modes take damping_ratios'
             try:
                 axes.append(ShaperConfig.from_values(own, start_within_limits, any_method))
             except ConfigError as exc:
-                raise ConfigError(renamed.get(exc.name, exc.name),
-                                  f'{exc.reason} (axis {axis})') from None
+                name = renamed.get(exc.name, exc.name)
+                raise ConfigError(name, f'{exc.reason} (axis {axis}'
+                                  f"{hint if name == 'damping_ratios_y' else ''})") from None
         return cls(*axes)
 
     @property

@@ -90,14 +90,15 @@ def one_or_each(values: np.ndarray, count: int, name: str, each: str) -> np.ndar
     Raises
     ------
     ValueError
-        ``name: expected 1 or count values (one per each), got k``.
+        ``name: expected 1 or count values (one per each), got k`` (``1 value`` for
+        a count of 1).
 
     """
     if values.size == 1:
         return np.full(count, values[0])
     if values.size != count:
-        raise ValueError(f'{name}: expected 1 or {count} values (one per {each}), '
-                         f'got {values.size}')
+        wanted = '1 value' if count == 1 else f'1 or {count} values'
+        raise ValueError(f'{name}: expected {wanted} (one per {each}), got {values.size}')
     return values
 
 

@@ -230,6 +230,11 @@ def test_xy_values_per_axis():
     ({'natural_frequencies_y': [-1.0]}, 'natural_frequencies_y', r'\(axis y\)'),
     ({'damping_ratios_y': [1.5]}, 'damping_ratios_y', r'\(axis y\)'),
     ({'damping_ratios': [0.1, 0.1, 0.1]}, 'damping_ratios', r'\(axis x\)'),
+    # The y modes take x's damping ratios when damping_ratios_y is []: y's to mend.
+    ({'natural_frequencies': [1.0, 2.0], 'damping_ratios': [0.1, 0.2],
+      'natural_frequencies_y': [3.0]}, 'damping_ratios_y',
+     r'expected 1 value \(one per mode\), got 2 \(axis y; damping_ratios_y is \[\], so the y '
+     r'modes take damping_ratios\)'),
     ({'position_limits': [-1.0, 1.0]}, 'position_limits',
      r'expected \[x_min, x_max, y_min, y_max\]'),
     ({'position_limits': [-1.0, 1.0, 0.5, -0.5]}, 'position_limits', r'min < max.*\(axis y\)'),

@@ -32,11 +32,9 @@ from functools import cached_property
 
 import numpy as np
 
+from ..config import AXES
 from .drive import Plant
 from .pendulum import DEFAULT_SUBSTEPS, Pendulum, make_state, simulate, split_state
-
-#: The trolley axes, in the order of the states, the references and joint_states.
-AXES = ('x', 'y')
 
 
 def simulate_xy(p: Pendulum, t, u_ddot_x, u_ddot_y, states0=(None, None),
