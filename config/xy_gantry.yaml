@@ -1,7 +1,7 @@
 # An x-y gantry carrying the five-pendulum load of Alshaya and Alhazza (2022), Table 1:
 # the load swings in both planes with the same modes (one cable), so the PIC of both
-# axes is the same and every move is a straight line. The bridge (x) is heavier and
-# slower than the trolley (y): per-axis limits.
+# axes is the same and every move is a straight line. Each axis has limits of its own:
+# the bridge (x) up to 0.3 m/s, the trolley (y) up to 0.25 m/s.
 # Sections keyed /**/<node>: they apply to the node under any namespace (-r __ns:=/crane1).
 /**/shaper_xy:
   ros__parameters:

@@ -63,7 +63,8 @@ SCRIPT = (
     Request(15.9, 0.3, 'to the limit'),
 )
 #: position_limits of the default script's run, relative to initial_position [m]: the
-#: script reaches about 1.2 m before its last request, which stops at 1.6 m.
+#: script reaches about 1.1 m before its last request (PIC 1.08 m, TORB 0.95 m), which
+#: stops at 1.6 m.
 LIMITS = (-0.5, 1.6)
 #: Period at which a held request is sent again [s] (joy_node's autorepeat of 20 Hz).
 REPEAT = 0.05

@@ -85,8 +85,9 @@ Published state
     (:func:`shaped_cmd_ros.plant.xy.joint_names`).
     ``header.stamp`` is the node-clock time that the state simulates (the end of its step,
     on the grid of 1 / ``rate`` from the first callback), not the time of publication.
-    The names stay ``trolley``, ``theta_1`` ...: the shaper's ``joint_name`` names the
-    joint for ros2_control, the plant's joint states keep the contract's names.
+    The names are the plant's own, whatever the shaper's ``joint_name`` (or
+    ``joint_names``), which names the joints for ros2_control: the plant's joint states
+    keep the contract's names.
 
 Diagnostics
     ``/diagnostics`` every second, the diagnostic_updater convention: one status named

@@ -44,7 +44,11 @@ class AxisLimits:
 
 @dataclass(frozen=True)
 class XYMove:
-    """A move of both axes on one time base: ``x`` and ``y`` of equal duration."""
+    """A move of both axes on one time base, both starting at t = 0.
+
+    ``x`` and ``y`` end together (straight and in-step moves), or each at its own time
+    (:class:`PerAxisPlanner`, the queued legs of a stream), the one that ended at rest.
+    """
 
     x: Move
     y: Move
