@@ -191,11 +191,14 @@ def test_the_offline_twin_swings_a_fraction_of_the_ramp_and_stops_at_the_limit(t
         assert 100.0 * s.swing / r.swing < TWIN_SHARE
     period = 1.0 / cfg.sample_rate
     for method, run in runs.items():
-        for c in changes(run):
-            # A request switches the stream's lead after it: two sample periods, or for the
-            # first change of a motion in progress twice the first guess of the planning
-            # time; the timeout's stop first waits for the check. Plus one record step.
-            lead = max(2 * period, 2 * FIRST_RETARGET_COST) + 1e-3
+        for k, c in enumerate(changes(run)):
+            # From rest a request starts at once; during a motion it switches the stream's
+            # lead after it: for the stream's first replanning twice its first guess of the
+            # planning time, then twice the measured one (zero on the manual clock), at
+            # least two sample periods. The timeout's stop first waits for the check. Plus
+            # one record step.
+            lead = (0.0 if k == 0 else 2 * FIRST_RETARGET_COST if k == 1
+                    else 2 * period) + 1e-3
             wait = VELOCITY_CHECK_PERIOD if c.label == TIMEOUT else 0.0
             assert 0.0 < c.latency <= wait + lead + 1e-9, (method, c)
         # Never past the limit; at rest on it at the end.
