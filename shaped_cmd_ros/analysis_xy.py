@@ -9,8 +9,8 @@ ROS-free, shared by ``design --goal-xy`` and the two-axis demo:
 * :func:`design_swing`: what the design alone knows of the swing, the response of its
   modes (no pendulum);
 * :func:`simulate_xy_run`: a move on a :class:`~.plant.pendulum.Pendulum` in both planes,
-  offline (:func:`~.plant.xy.simulate_xy`), with the load's deviation and the swing after
-  the stop.
+  offline (two planar pendulums under the ideal drive, as plant_node), with the load's
+  deviation and the swing after the stop.
 """
 
 from __future__ import annotations
@@ -23,8 +23,9 @@ import numpy as np
 from .analysis import cruise_of, sample_times
 from .modes import Modes
 from .move import Move, ShapedSegment
+from .plant.drive import Plant
 from .plant.pendulum import Pendulum, split_state
-from .plant.xy import load_position, simulate_xy
+from .plant.xy import load_position
 from .residual import modal_response, residual
 from .runs import swing_after
 
@@ -283,7 +284,8 @@ class XYRun:
     t : numpy.ndarray
         (K,) times from the start of the move [s].
     trolley, load : numpy.ndarray
-        (K, 2) trolley and lowest mass horizontal positions (x, y) [m].
+        (K, 2) trolley (on the planned move: the ideal drive) and lowest mass horizontal
+        positions (x, y) [m].
     phi, psi : numpy.ndarray
         (K, N) cable angles in the x and in the y plane [rad], top to bottom.
     trolley_deviation : Deviation
@@ -320,8 +322,9 @@ def simulate_xy_run(pendulum: Pendulum, planner, start, goal, window: float,
     Parameters
     ----------
     pendulum : Pendulum
-        The load, the same in both planes (:func:`.plant.xy.simulate_xy`: exact to first
-        order, each plane's own nonlinear terms kept).
+        The load, the same in both planes (two planar pendulums, as
+        :func:`.plant.xy.simulate_xy`: exact to first order, each plane's own nonlinear
+        terms kept).
     planner : XYPlanner or PerAxisPlanner
         Plans the move.
     start, goal : array_like
@@ -335,8 +338,13 @@ def simulate_xy_run(pendulum: Pendulum, planner, start, goal, window: float,
     """
     move = planner.plan(start, goal)
     t = sample_times(move.duration + window, rate)
-    p, _, a = move.sample(t)
-    states = simulate_xy(pendulum, t, a[:, 0], a[:, 1])
+    p, v, a = move.sample(t)
+    # Each plane under the ideal drive, as plant_node runs it: the trolley put on the
+    # sampled position and velocity at every sample, so a step of the acceleration
+    # between samples (TORB's) leaves no drift of the trolley (the acceleration alone,
+    # linear between samples, left TORB's trolley drifting 0.75 mm/s after its stop).
+    plant = Plant(pendulum)
+    states = [plant.simulate(t, p[:, i], v[:, i], a[:, i]) for i in range(2)]
     phi, psi = (split_state(pendulum, s)[2] for s in states)
     load = load_position(pendulum, *states)
     return XYRun(planner.method, bool(planner.straight), move.duration, t, p, load, phi, psi,

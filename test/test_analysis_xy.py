@@ -223,5 +223,18 @@ def test_xy_run_record_is_consistent():
     move = planner('torb').plan(START, DIAGONAL)
     assert isinstance(move, XYMove) and run.move_time == move.duration
     assert run.t[-1] >= move.duration + WINDOW and run.phi.shape == (run.t.size, RIG.n)
-    assert run.load_deviation == pytest.approx(np.max(across_line(run.load, START, DIAGONAL)))
-    assert run.swing == swing_after_xy(run.t, run.phi, run.psi, move.duration, WINDOW)
+    # Independently of the module: the lowest mass from the angles (trolley plus
+    # sum l_j sin(angle_j) in each plane), its distance from the line by the 2-d cross
+    # product, the swing as the largest angle inside the window.
+    lengths = np.array(RIG.lengths)
+    load = run.trolley + np.stack([np.sin(run.phi) @ lengths, np.sin(run.psi) @ lengths], -1)
+    np.testing.assert_allclose(run.load, load, rtol=0, atol=1e-15)
+    # The ideal drive keeps the trolley on the planned move at every sample.
+    np.testing.assert_array_equal(run.trolley, move.sample(run.t)[0])
+    u = np.subtract(DIAGONAL, START) / math.hypot(*np.subtract(DIAGONAL, START))
+    q = load - START
+    assert run.load_deviation == pytest.approx(np.max(np.abs(q[:, 0] * u[1] - q[:, 1] * u[0])),
+                                               rel=1e-12)
+    inside = (run.t >= move.duration) & (run.t <= move.duration + WINDOW)
+    assert run.swing == (np.max(np.abs(run.phi[inside])), np.max(np.abs(run.psi[inside])))
+    assert run.swing[0] > 0.1  # per-axis TORB leaves the load swinging (0.59 rad)
