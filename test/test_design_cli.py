@@ -256,9 +256,11 @@ def test_xy_plot_is_written(capsys, tmp_path):
     code, _, _ = run_xy(capsys, '--plot', str(path))
     assert code == 0 and path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     # One mode on y, five on x: in step, a swing panel of 5 and 1 columns.
-    code, _, err = run(capsys, '--goal-xy', '1.0', '0.6', '--plot', str(path), '--ros-args',
-                       '--params-file', GANTRY, '-p', 'natural_frequencies_y:=[3.0]')
+    path.unlink()
+    code, out, err = run(capsys, '--goal-xy', '1.0', '0.6', '--plot', str(path), '--ros-args',
+                         '--params-file', GANTRY, '-p', 'natural_frequencies_y:=[3.0]')
     assert code == 0, err
+    assert 'in step' in out and path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
 @pytest.mark.slow
