@@ -29,7 +29,8 @@ from shaped_cmd_ros import stream
 from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.design import DesignError
 from shaped_cmd_ros.nodes.plant import MAX_CATCH_UP, PlantNode
-from shaped_cmd_ros.nodes.shaper import ShaperNode, trajectory_message
+from shaped_cmd_ros.nodes.shaper import ShaperNode
+from shaped_cmd_ros.nodes.streaming import trajectory_message
 from shaped_cmd_ros.planners import make_planner
 from shaped_cmd_ros.stream import STALL_PERIODS
 from shaped_cmd_ros.trajectory import points
@@ -384,14 +385,14 @@ def test_the_plant_samples_the_trajectory_on_its_own_clock(
     probe = Probe(ros_context)
     spin_in_background(plant, probe)
     wait_until(lambda: plant.steps == 1 and probe.states, 20.0, 'the first step')
-    bad = trajectory_message(pic.plan(0.0, 0.1), 0, 'a', 50.0)
+    bad = trajectory_message((pic.plan(0.0, 0.1),), 0, ('a',), 50.0)
     bad.joint_names = ['a', 'b']
     probe.trajectory.publish(bad)
     wait_until(lambda: probe.lines('plant', Log.WARN, 'ignoring trajectory'), 10.0)
     assert 'expected one joint' in probe.lines('plant', Log.WARN)[-1]
     move = pic.plan(0.0, 0.1)
     # Stamp 0: the trajectory starts at its arrival, on the plant's (frozen) clock.
-    probe.trajectory.publish(trajectory_message(move, 0, 'trolley', 50.0))
+    probe.trajectory.publish(trajectory_message((move,), 0, ('trolley',), 50.0))
     wait_until(lambda: plant.trajectories == 1, 10.0, 'the trajectory')
     start = plant._trajectory.start
     mark = len(probe.states)

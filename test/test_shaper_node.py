@@ -358,10 +358,10 @@ def test_parameter_changes_are_validated_and_apply_from_the_next_move(
 
     real_design = node._worker.design
 
-    def held_design(cfg):
+    def held_design(cfg, **kwargs):
         entered.set()
         gate.wait(30.0)
-        return real_design(cfg)  # in the design process, as the node does
+        return real_design(cfg, **kwargs)  # in the design process, as the node does
 
     monkeypatch.setattr(node._worker, 'design', held_design)
     future = client.set_parameters([Parameter('max_acceleration', value=1)])

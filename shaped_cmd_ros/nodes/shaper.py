@@ -150,15 +150,13 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from ..config import SHAPER_PARAMS, ConfigError, ShaperConfig
-from ..design import DesignError
-from ..move import Move, PlanningError
+from ..config import SHAPER_PARAMS, ShaperConfig
+from ..move import Move
 from ..planners import make_planner
-from ..stream import VELOCITY_CHECK_PERIOD, GoalRejected, Setpoint, Stream, switch_time
+from ..stream import VELOCITY_CHECK_PERIOD, Setpoint, Stream, switch_time
 from .params import Topic, read_config, usage
 from .runner import run_node
 from .streaming import GOAL_QOS, SHUTDOWN_TIMEOUT, StreamingNode, duration_msg
-from .streaming import trajectory_message as trajectory_message  # one joint's, as before
 
 NODE_NAME = 'shaper'
 SUMMARY = 'Turns goal positions into shaped setpoints, streamed at sample_rate.'
@@ -260,19 +258,10 @@ class ShaperNode(StreamingNode):
                               f'{list(cfg.position_limits)}')
             return
         old, _, was_moving = self.stream.current()
-        try:
-            move = self.stream.go(goal, self._planner, cfg.position_limits)
-            if not was_moving and move is not None:
-                self._read_offset()  # at the move's start, before anything takes time
-        except DesignError as exc:
-            self._refuse_goal(f'goal {goal!r} m refused: {exc}', design=True)
-            return
-        except GoalRejected as exc:
-            self._refuse_goal(f'goal {goal!r} m refused: {exc}',
-                              design='design failure' in str(exc))
-            return
-        except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
-            self._refuse_goal(f'goal {goal!r} m refused: planning failed: {exc}', design=True)
+        move, taken = self._planned(
+            f'goal {goal!r} m', lambda: self.stream.go(goal, self._planner, cfg.position_limits),
+            was_moving)
+        if not taken:
             return
         if move is None:
             self.debug('goal %r m taken: nothing to do', goal)
@@ -298,20 +287,10 @@ class ShaperNode(StreamingNode):
         if self._refused_outright('velocity_command', velocity, 'm/s', 'velocity'):
             return
         was_moving = self.stream.moving
-        try:
-            move = self.stream.velocity(velocity, self._planner, self._config.position_limits)
-            if not was_moving and move is not None:
-                self._read_offset()  # at the move's start, as for a goal
-        except DesignError as exc:
-            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: {exc}', design=True)
-            return
-        except GoalRejected as exc:
-            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: {exc}')
-            return
-        except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
-            self._refuse_goal(f'velocity_command {velocity!r} m/s refused: planning failed: '
-                              f'{exc}', design=True)
-            return
+        move, _ = self._planned(
+            f'velocity_command {velocity!r} m/s',
+            lambda: self.stream.velocity(velocity, self._planner, self._config.position_limits),
+            was_moving)
         if move is None:
             return
         self.debug('velocity_command %r m/s taken: the move now ends at %r m, %r m/s, '
@@ -331,26 +310,10 @@ class ShaperNode(StreamingNode):
     # -- parameters -------------------------------------------------------------------
 
     def _design(self, values: dict):
-        """Validate complete parameter values and design their planner (or raise).
-
-        New position limits are checked against the motion from now on, not against
-        ``initial_position``: the node may long have left it.
-        """
+        """Validate complete parameter values and design their planner (or raise)."""
         cfg = ShaperConfig.from_values(values, start_within_limits=False)
-        if cfg == self._config:
-            return cfg, self._planner
-        if cfg.position_limits and cfg.position_limits != self._config.position_limits:
-            low, high = self.stream.extent()
-            if not (cfg.within_limits(low) and cfg.within_limits(high)):
-                raise ConfigError('position_limits', f'the motion in progress spans '
-                                  f'[{low!r}, {high!r}] m, outside {list(cfg.position_limits)}')
-        if self._config.same_planner(cfg):
-            return cfg, self._planner  # joint_name, trajectory_rate: no design needed
-        try:
-            return cfg, self._worker.design(cfg)
-        except DesignError as exc:
-            self._design_failed(str(exc))
-            raise
+        return self._redesign(cfg, [('', cfg, self._config, self.stream.extent())],
+                              make_planner)
 
     # -- shutdown ---------------------------------------------------------------------
 

@@ -73,11 +73,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from ..config import AXES, XY_SHAPER_PARAMS, ConfigError, XYShaperConfig
-from ..design import DesignError
-from ..move import PlanningError
+from ..config import AXES, XY_SHAPER_PARAMS, XYShaperConfig
 from ..planners import xy
-from ..stream import GoalRejected
 from ..stream_xy import XYSetpoint, XYStream, end_point, rest_xy
 from .params import Topic, read_config, usage
 from .runner import run_node
@@ -210,20 +207,10 @@ class ShaperXYNode(StreamingNode):
                               f'(axis {outside[0]})')
             return
         was_moving = self.stream.moving
-        try:
-            move = self.stream.go(goal, self._planner, _limits(cfg))
-            if not was_moving and move is not None:
-                self._read_offset()  # at the move's start, before anything takes time
-        except DesignError as exc:
-            self._refuse_goal(f'goal_xy {shown} m refused: {exc}', design=True)
-            return
-        except GoalRejected as exc:
-            self._refuse_goal(f'goal_xy {shown} m refused: {exc}',
-                              design='design failure' in str(exc))
-            return
-        except (PlanningError, ValueError, ArithmeticError) as exc:  # a planner's: go on
-            self._refuse_goal(f'goal_xy {shown} m refused: planning failed: {exc}',
-                              design=True)
+        move, taken = self._planned(
+            f'goal_xy {shown} m', lambda: self.stream.go(goal, self._planner, _limits(cfg)),
+            was_moving)
+        if not taken:
             return
         if move is None:
             self.debug('goal_xy %s m taken: nothing to do', shown)
@@ -245,27 +232,12 @@ class ShaperXYNode(StreamingNode):
     def _design(self, values: dict):
         """Validate complete parameter values and design their planner (or raise).
 
-        New position limits are checked against the motion from now on (the move in
-        progress and the queued one), not against ``initial_position``.
+        The motion from now on is the move in progress and the queued one.
         """
         cfg = XYShaperConfig.from_values(values, start_within_limits=False)
-        if cfg == self._config:
-            return cfg, self._planner
-        for axis, new, old, (low, high) in zip(AXES, cfg.axes, self._config.axes,
-                                                self.stream.extent(), strict=True):
-            if new.position_limits and new.position_limits != old.position_limits and \
-                    not (new.within_limits(low) and new.within_limits(high)):
-                raise ConfigError('position_limits', f'the motion in progress spans '
-                                  f'[{low!r}, {high!r}] m on axis {axis}, outside '
-                                  f'{list(new.position_limits)}')
-        if all(old.same_planner(new) for old, new in zip(self._config.axes, cfg.axes,
-                                                         strict=True)):
-            return cfg, self._planner  # joint_names, trajectory_rate: no design needed
-        try:
-            return cfg, self._worker.design(cfg, build=xy.from_config)
-        except DesignError as exc:
-            self._design_failed(str(exc))
-            raise
+        return self._redesign(cfg, list(zip((f' on axis {a}' for a in AXES), cfg.axes,
+                                            self._config.axes, self.stream.extent(),
+                                            strict=True)), xy.from_config)
 
     # -- shutdown ---------------------------------------------------------------------
 

@@ -22,7 +22,10 @@ from rclpy.time import Time
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .. import health, trajectory
-from ..move import Move
+from ..config import ConfigError
+from ..design import DesignError
+from ..move import PlanningError
+from ..stream import GoalRejected
 from ..worker import DesignWorker
 from .params import TableNode, validate_changes
 
@@ -48,17 +51,8 @@ def duration_msg(seconds: float) -> Duration:
     return Duration(sec=int(sec), nanosec=int(nanosec))
 
 
-def trajectory_message(move: Move, stamp_ns: int, joint_name: str, rate: float,
+def trajectory_message(moves, stamp_ns: int, joint_names, rate: float,
                        clock_type=ClockType.ROS_TIME) -> JointTrajectory:
-    """Return ``move`` as a JointTrajectory that starts at ``stamp_ns`` [ns].
-
-    The points are :func:`shaped_cmd_ros.trajectory.points` at ``rate`` [Hz].
-    """
-    return joints_trajectory_message((move,), stamp_ns, (joint_name,), rate, clock_type)
-
-
-def joints_trajectory_message(moves, stamp_ns: int, joint_names, rate: float,
-                              clock_type=ClockType.ROS_TIME) -> JointTrajectory:
     """Return one move per joint as a JointTrajectory that starts at ``stamp_ns`` [ns].
 
     The points are :func:`shaped_cmd_ros.trajectory.joint_points` at ``rate`` [Hz]:
@@ -191,7 +185,7 @@ class StreamingNode(TableNode):
         if not moving:
             start = self._stream_clock()
         moves, names, rate = self.trajectory_of(move, moving)
-        msg = joints_trajectory_message(moves, 0, names, rate, self.get_clock().clock_type)
+        msg = trajectory_message(moves, 0, names, rate, self.get_clock().clock_type)
         if fresh:
             self._read_offset()
         offset = self._epoch if self._sim else self._offset
@@ -255,6 +249,53 @@ class StreamingNode(TableNode):
         else:
             return False
         return True
+
+    def _planned(self, what: str, plan, was_moving: bool):
+        """Return ``plan()``, the stream's new move (None: no change), and True; or refuse.
+
+        The refusal of ``what`` (``goal 0.5 m``) names the reason: a design that cannot
+        be met, a motion that would leave the limits, or a planner's error (a defect:
+        the motion in progress goes on); the pair is then (None, False). A move started
+        from rest reads the clocks' offset at once, before anything takes time.
+        """
+        try:
+            move = plan()
+        except DesignError as exc:
+            self._refuse_goal(f'{what} refused: {exc}', design=True)
+        except GoalRejected as exc:
+            self._refuse_goal(f'{what} refused: {exc}', design='design failure' in str(exc))
+        except (PlanningError, ValueError, ArithmeticError) as exc:
+            self._refuse_goal(f'{what} refused: planning failed: {exc}', design=True)
+        else:
+            if not was_moving and move is not None:
+                self._read_offset()
+            return move, True
+        return None, False
+
+    def _redesign(self, cfg, axes, build):
+        """Return ``(cfg, planner)`` for a validated configuration, or raise.
+
+        ``axes`` pairs each axis's new and accepted one-axis configurations with a label
+        (`` on axis x``, or empty) and the extent (low, high) [m] of the motion from now
+        on: new position limits must hold it, not ``initial_position`` (the node may
+        long have left it). A change of what no design depends on keeps the planner;
+        anything else is designed by ``build`` in the design process.
+        """
+        if cfg == self._config:
+            return cfg, self._planner
+        for label, new, old, (low, high) in axes:
+            if new.position_limits and new.position_limits != old.position_limits and \
+                    not (new.within_limits(low) and new.within_limits(high)):
+                raise ConfigError('position_limits', f'the motion in progress spans '
+                                  f'[{low!r}, {high!r}] m{label}, outside '
+                                  f'{list(new.position_limits)}')
+        if all(old.same_planner(new) for _, new, old, _ in axes):
+            return cfg, self._planner  # joint names, trajectory_rate: no design needed
+        try:
+            return cfg, self._worker.design(cfg, build=build)
+        except DesignError as exc:
+            self._design_failed(str(exc))
+            raise
 
     def _refuse_goal(self, reason: str, design: bool = False) -> None:
         self._refused_goals += 1
