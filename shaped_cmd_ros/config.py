@@ -482,6 +482,24 @@ class XYShaperConfig:
         """Return this configuration for ``method`` (see :meth:`ShaperConfig.for_method`)."""
         return XYShaperConfig(self.x.for_method(method), self.y.for_method(method))
 
+    def values(self) -> dict:
+        """Return the parameter values (:data:`XY_SHAPER_PARAMS`) of this configuration.
+
+        The inverse of :meth:`from_values` (``from_values(cfg.values()) == cfg``), for
+        starting a node with exactly this configuration; the y axis's modes are named
+        (``natural_frequencies_y``, ``damping_ratios_y``) only where they differ from x's.
+        """
+        x, y = self.axes
+        values = {name: getattr(x, name) for name in _XY_SHARED}
+        for name in ('natural_frequencies', 'damping_ratios'):
+            values[f'{name}_y'] = () if getattr(y, name) == getattr(x, name) else getattr(y, name)
+        values.update(max_acceleration=(x.max_acceleration, y.max_acceleration),
+                      max_velocity=(x.max_velocity, y.max_velocity),
+                      initial_position=(x.initial_position, y.initial_position),
+                      position_limits=x.position_limits + y.position_limits,
+                      joint_names=self.joint_names)
+        return values
+
 @dataclass(frozen=True)
 class PlantConfig:
     """The validated parameters of the plant (see :data:`PLANT_PARAMS` for units)."""

@@ -208,12 +208,14 @@ def test_xy_one_value_serves_both_axes_and_y_takes_the_modes_of_x_by_default():
     assert XYShaperConfig.from_values({**XY, 'max_velocity': 0.3}) == cfg
 
 
+PER_AXIS = {**XY, 'max_acceleration': [0.9, 0.5], 'max_velocity': [0.3, 0.25],
+            'natural_frequencies_y': [3.13], 'damping_ratios_y': [0.02],
+            'initial_position': [0.1, -0.2], 'position_limits': [-1.0, 1.0, -0.5, 0.5],
+            'joint_names': ['bridge', 'trolley']}
+
+
 def test_xy_values_per_axis():
-    cfg = XYShaperConfig.from_values({
-        **XY, 'max_acceleration': [0.9, 0.5], 'max_velocity': [0.3, 0.25],
-        'natural_frequencies_y': [3.13], 'damping_ratios_y': [0.02],
-        'initial_position': [0.1, -0.2], 'position_limits': [-1.0, 1.0, -0.5, 0.5],
-        'joint_names': ['bridge', 'trolley']})
+    cfg = XYShaperConfig.from_values(PER_AXIS)
     assert (cfg.x.max_acceleration, cfg.y.max_acceleration) == (0.9, 0.5)
     assert (cfg.x.max_velocity, cfg.y.max_velocity) == (0.3, 0.25)
     assert cfg.x.natural_frequencies == (4.71, 10.3) and cfg.x.damping_ratios == (0.0,)
@@ -221,6 +223,17 @@ def test_xy_values_per_axis():
     assert (cfg.x.initial_position, cfg.y.initial_position) == (0.1, -0.2)
     assert (cfg.x.position_limits, cfg.y.position_limits) == ((-1.0, 1.0), (-0.5, 0.5))
     assert cfg.joint_names == ('bridge', 'trolley') and cfg.axes == (cfg.x, cfg.y)
+
+
+@pytest.mark.parametrize('values', [XY, PER_AXIS, {**PER_AXIS, 'method': 'zv'},
+                                    {**XY, 'natural_frequencies_y': [4.71, 10.3]}])
+def test_xy_values_give_back_the_configuration(values):
+    cfg = XYShaperConfig.from_values(values)
+    back = cfg.values()
+    assert XYShaperConfig.from_values(back) == cfg
+    # The y modes are named only where they differ from those of x.
+    assert bool(back['natural_frequencies_y']) == (cfg.y.natural_frequencies
+                                                   != cfg.x.natural_frequencies)
 
 
 @pytest.mark.parametrize('change, name, words', [

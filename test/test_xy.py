@@ -309,3 +309,12 @@ def test_every_joint_states_name_carries_its_own_value(n, axes, seed):
         else:
             k = int(rest[0])
             assert kind == 'theta' and (q, v) == (row[1 + k], row[1 + n + k])
+    # And back, exactly: the recorded joint_states give the states (states_of).
+    back = gantry.states_of([position, position], [velocity, velocity])
+    assert back.shape == (2, axes, 2 + 2 * n) and np.array_equal(back[1], states)
+
+
+def test_states_of_refuses_a_record_of_another_layout():
+    gantry = Gantry(Plant(Pendulum([1.0, 1.0], [0.5, 0.5])), 2)
+    with pytest.raises(ValueError, match=r'expected \(K, 6\)'):
+        gantry.states_of(np.zeros((3, 5)), np.zeros((3, 5)))

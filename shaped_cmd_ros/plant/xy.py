@@ -160,3 +160,29 @@ class Gantry:
         positions, velocities = self._layout
         return flat[positions].tolist(), flat[velocities].tolist()
 
+    def states_of(self, position, velocity) -> np.ndarray:
+        """Return the states of recorded ``joint_states``: the inverse of :meth:`joint_state`.
+
+        Parameters
+        ----------
+        position, velocity : array_like
+            (K, len(names)) positions [m, rad] and velocities [m/s, rad/s] in the order
+            of :attr:`names`.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, axes, 2 + 2N): one planar state per record and axis.
+
+        """
+        position, velocity = np.atleast_2d(position), np.atleast_2d(velocity)
+        size = len(self.names)
+        if position.shape[1:] != (size,) or velocity.shape != position.shape:
+            raise ValueError(f'states_of: expected (K, {size}) positions and velocities, got '
+                             f'{position.shape} and {velocity.shape}')
+        indices = self._layout
+        flat = np.empty((len(position), 2 * size))
+        flat[:, indices[0]] = position
+        flat[:, indices[1]] = velocity
+        return flat.reshape(len(position), self.axes, -1)
+
