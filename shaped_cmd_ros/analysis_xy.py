@@ -10,7 +10,8 @@ ROS-free, shared by ``design --goal-xy`` and the two-axis demo:
   modes (no pendulum);
 * :func:`simulate_xy_run`: a move on a :class:`~.plant.pendulum.Pendulum` in both planes,
   offline (:func:`~.plant.xy.simulate_xy`), with the load's deviation and the swing after
-  the stop.
+  the stop; :func:`measure_xy` takes the same figures of a record (the closed loop's,
+  :func:`~shaped_cmd_ros.harness.run_move_xy`).
 """
 
 from __future__ import annotations
@@ -270,7 +271,7 @@ def design_swing(move, cfg, window: float | None = None) -> DesignSwing:
 
 @dataclass(frozen=True)
 class XYRun:
-    """One two-axis move of a pendulum, simulated offline in both planes.
+    """One two-axis move of a pendulum: simulated offline in both planes, or recorded.
 
     Attributes
     ----------
@@ -287,7 +288,9 @@ class XYRun:
     phi, psi : numpy.ndarray
         (K, N) cable angles in the x and in the y plane [rad], top to bottom.
     trolley_deviation : Deviation
-        The trolley path's largest distance from the line (:func:`line_deviation`).
+        The trolley path's largest distance from the line: offline of the planned move
+        (:func:`line_deviation`, to its bound), recorded over the samples (bound nan: the
+        record is all there is).
     load_deviation : float
         The load's largest distance from the line over the samples [m], stop and window
         included.
@@ -296,6 +299,11 @@ class XYRun:
         [rad].
     window : float
         Length of that window [s].
+    left_out : float
+        Stall time that the closed loop's shared clock left out [s] (0 offline).
+    input : str
+        What the plant followed in closed loop: ``setpoint`` or ``trajectory`` (offline:
+        the exact move sampled at the record's rate, ``setpoint``).
 
     """
 
@@ -311,6 +319,41 @@ class XYRun:
     load_deviation: float
     swing: tuple
     window: float
+    left_out: float = 0.0
+    input: str = 'setpoint'
+
+
+def measure_xy(planner, move_time: float, t, trolley, load, phi, psi, start, goal,
+               window: float, trolley_deviation: Deviation | None = None,
+               **record) -> XYRun:
+    """Return the :class:`XYRun` of a two-axis record, its figures measured from it.
+
+    Parameters
+    ----------
+    planner : XYPlanner or PerAxisPlanner
+        What planned the move (its method and whether its moves are straight).
+    move_time : float
+        Duration of the planned move [s]: the swing is measured after it.
+    t, trolley, load, phi, psi : array_like
+        The record from the start of the move (see :class:`XYRun`).
+    start, goal : array_like
+        (x, y) [m]: the straight line.
+    window : float
+        Length of the swing's window after the stop [s].
+    trolley_deviation : Deviation, optional
+        The trolley's, when known better than from the samples (the planned move's).
+    **record
+        ``left_out``, ``input`` (see :class:`XYRun`).
+
+    """
+    if trolley_deviation is None:
+        d = across_line(trolley, start, goal)
+        k = int(np.argmax(d))
+        trolley_deviation = Deviation(float(d[k]), float(t[k]), math.nan)
+    return XYRun(planner.method, bool(planner.straight), move_time, np.asarray(t),
+                 np.asarray(trolley), np.asarray(load), np.asarray(phi), np.asarray(psi),
+                 trolley_deviation, float(np.max(across_line(load, start, goal))),
+                 swing_after_xy(t, phi, psi, move_time, window), window, **record)
 
 
 def simulate_xy_run(pendulum: Pendulum, planner, start, goal, window: float,
@@ -338,7 +381,5 @@ def simulate_xy_run(pendulum: Pendulum, planner, start, goal, window: float,
     p, _, a = move.sample(t)
     states = simulate_xy(pendulum, t, a[:, 0], a[:, 1])
     phi, psi = (split_state(pendulum, s)[2] for s in states)
-    load = load_position(pendulum, *states)
-    return XYRun(planner.method, bool(planner.straight), move.duration, t, p, load, phi, psi,
-                 line_deviation(move), float(np.max(across_line(load, start, goal))),
-                 swing_after_xy(t, phi, psi, move.duration, window), window)
+    return measure_xy(planner, move.duration, t, p, load_position(pendulum, *states), phi,
+                      psi, start, goal, window, line_deviation(move))

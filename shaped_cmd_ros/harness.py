@@ -15,6 +15,10 @@ joystick script on ``velocity_command`` (:mod:`shaped_cmd_ros.joystick`) and rec
 setpoints and joint_states on the nodes' shared clock. Both runs start their nodes with
 one :func:`_rig`.
 
+:func:`run_move_xy` is the two-axis form of :func:`run_move`: the same rig with a
+``shaper_xy`` (:class:`~shaped_cmd_ros.nodes.shaper_xy.ShaperXYNode`) and the plant on
+two axes (``axes: 2``); the recorder sends ``goal_xy``.
+
 Time is real time, on a clock that both nodes share (:class:`StallFreeClock`): when the
 machine starves the process for more than one setpoint period, the clock leaves the
 stall out, so shaper and plant pause together instead of the plant missing setpoints.
@@ -29,6 +33,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from geometry_msgs.msg import Point
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -39,9 +44,13 @@ from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import joystick
-from .config import PlantConfig, ShaperConfig
+from .analysis_xy import XYRun, measure_xy
+from .config import PlantConfig, ShaperConfig, XYShaperConfig
 from .nodes.plant import MAX_TRAJECTORY_CATCH_UP, TRAJECTORY_QOS, PlantNode
 from .nodes.shaper import ShaperNode
+from .nodes.shaper_xy import ShaperXYNode
+from .plant.drive import plant_from_config
+from .plant.xy import Gantry, load_position
 from .runs import Run, swing_after
 
 #: Default swing window after the move [s]: 1.5 periods of the slowest mode of the
@@ -65,10 +74,12 @@ class Recorder(Node):
     The input is the setpoint stream, or the trajectories with ``trajectory`` True. With
     a ``clock`` (the nodes' shared one) it also keeps the time each joint_states message
     came (:attr:`arrivals`) and every setpoint with the time it came (:attr:`setpoints`),
-    and :meth:`play` sends a joystick script on ``velocity_command``.
+    and :meth:`play` sends a joystick script on ``velocity_command``. With ``axes`` 2 it
+    sends ``goal_xy`` (geometry_msgs/Point) instead, no joystick, and the peak |a| is
+    that of either axis.
     """
 
-    def __init__(self, trajectory: bool = False, clock=None, **kwargs):
+    def __init__(self, trajectory: bool = False, clock=None, axes: int = 1, **kwargs):
         super().__init__('demo_recorder', **kwargs)
         self.states = []
         self.arrivals = []  # clock time of each joint_states message [s], with a clock
@@ -78,10 +89,15 @@ class Recorder(Node):
         self.moved = -math.inf  # clock time of the latest setpoint of a move [s]
         self.peak_acceleration = 0.0
         self._clock = clock
+        self._axes = axes
         self._script = ()
         self._sent = (-1, -math.inf)  # step and script time of the latest request
-        self.goal = self.create_publisher(Float64, 'goal', 10)
-        self.velocity = self.create_publisher(Float64, 'velocity_command', 10)
+        if axes == 1:
+            self.goal = self.create_publisher(Float64, 'goal', 10)
+            self.velocity = self.create_publisher(Float64, 'velocity_command', 10)
+        else:
+            self.goal = self.create_publisher(Point, 'goal_xy', 10)
+            self.velocity = None
         self.create_subscription(JointState, 'joint_states', self._on_state, RECORD_QOS)
         if trajectory:
             self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
@@ -102,6 +118,11 @@ class Recorder(Node):
         self.create_timer(PLAY_TICK, self._on_play,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def connected(self) -> bool:
+        """Return True once the shaper subscribes to what this node publishes."""
+        return all(p.get_subscription_count() > 0 for p in (self.goal, self.velocity)
+                   if p is not None)
+
     def _on_play(self) -> None:
         now = self._clock()
         request = joystick.due(self._script, now - self._start, self._sent)
@@ -118,7 +139,8 @@ class Recorder(Node):
 
     def _peak(self, point: JointTrajectoryPoint) -> None:
         if point.accelerations:
-            self.peak_acceleration = max(self.peak_acceleration, abs(point.accelerations[0]))
+            self.peak_acceleration = max(self.peak_acceleration,
+                                         *(abs(a) for a in point.accelerations[:self._axes]))
 
     def _on_setpoint(self, msg: JointTrajectoryPoint) -> None:
         self._peak(msg)
@@ -180,18 +202,31 @@ class _Rig:
 
 
 @contextlib.contextmanager
-def _rig(context, shaper: ShaperConfig, plant: PlantConfig, planner, namespace: str, stop,
-         record_clock: bool = False):
+def _rig(context, shaper: ShaperConfig | XYShaperConfig, plant: PlantConfig, planner,
+         namespace: str, stop, record_clock: bool = False):
     """Start fresh shaper, plant and recorder nodes; yield the connected :class:`_Rig`.
 
-    Shaper and plant share a :class:`StallFreeClock` with a gap of one setpoint period, so
-    that a stall of the process pauses both rather than making the plant miss setpoints
+    With an :class:`~shaped_cmd_ros.config.XYShaperConfig` the shaper is a ``shaper_xy``
+    and the plant must have two axes. Shaper and plant share a :class:`StallFreeClock`
+    with a gap of one setpoint period, so that a stall of the process pauses both rather
+    than making the plant miss setpoints
     (with the plant's input ``trajectory``, the plant has one of its own with a gap of
     :data:`~.nodes.plant.MAX_TRAJECTORY_CATCH_UP`, what it catches up on exactly). With
     ``record_clock`` the recorder reads the shared clock too (:class:`Recorder`).
     Everything is destroyed on the way out.
+
+    Raises
+    ------
+    ValueError
+        A plant of another number of axes than the shaper's.
+
     """
-    clock = StallFreeClock(1.0 / shaper.sample_rate)
+    two = isinstance(shaper, XYShaperConfig)
+    axes = 2 if two else 1
+    if plant.axes != axes:
+        raise ValueError(f'the {"shaper_xy" if two else "shaper"} needs a plant of {axes} '
+                         f'axes, got axes {plant.axes}')
+    clock = StallFreeClock(1.0 / (shaper.x if two else shaper).sample_rate)
     # Following setpoints, the plant must pause with the stream: one clock for both.
     # Following the trajectory on its own clock, the plant catches up by itself, and only
     # a longer stall may be left out of its clock (the trajectory's start goes from the
@@ -200,12 +235,14 @@ def _rig(context, shaper: ShaperConfig, plant: PlantConfig, planner, namespace: 
     # stream re-sends the move shifted, which the plant would follow).
     trajectory = plant.input == 'trajectory'
     plant_clock = StallFreeClock(MAX_TRAJECTORY_CATCH_UP) if trajectory else clock
+    shaper_node = ShaperXYNode if two else ShaperNode
     nodes = [
-        ShaperNode(clock=clock, planner=planner, context=context, namespace=namespace,
-                   parameter_overrides=_overrides(shaper)),
+        shaper_node(clock=clock, planner=planner, context=context, namespace=namespace,
+                    parameter_overrides=_overrides(shaper.values() if two
+                                                   else dataclasses.asdict(shaper))),
         PlantNode(clock=plant_clock, context=context, namespace=namespace,
-                  parameter_overrides=_overrides(plant)),
-        Recorder(trajectory, clock if record_clock else None, context=context,
+                  parameter_overrides=_overrides(dataclasses.asdict(plant))),
+        Recorder(trajectory, clock if record_clock else None, axes, context=context,
                  namespace=namespace),
     ]
     plant_node, recorder = nodes[1], nodes[2]
@@ -226,9 +263,7 @@ def _rig(context, shaper: ShaperConfig, plant: PlantConfig, planner, namespace: 
             executor.spin_once(timeout_sec=0.05)
 
     try:
-        spin_until(lambda: (recorder.goal.get_subscription_count() > 0
-                            and recorder.velocity.get_subscription_count() > 0
-                            and plant_node.receiving and recorder.states),
+        spin_until(lambda: recorder.connected() and plant_node.receiving and recorder.states,
                    CONNECT_TIMEOUT, 'the shaper and the plant did not connect')
         yield _Rig(recorder, clock, plant_clock, spin_until)
     finally:
@@ -278,23 +313,95 @@ def run_move(context, shaper: ShaperConfig, plant: PlantConfig, planner, goal: f
     """
     planned = planner.plan(shaper.initial_position, goal)
     with _rig(context, shaper, plant, planner, namespace, stop) as rig:
-        recorder, spin_until = rig.recorder, rig.spin_until
-        del recorder.states[:-1]  # the last rest state before the goal
-        recorder.goal.publish(Float64(data=float(goal)))
-        spin_until(lambda: recorder.states[-1].velocity[0] != 0.0,
-                   CONNECT_TIMEOUT, 'the trolley did not start moving')
-        # The move starts with the last state at rest and ends move_time later, on the
-        # plant's clock.
-        first = next(i for i, m in enumerate(recorder.states) if m.velocity[0] != 0.0)
-        start = _stamp(recorder.states[first - 1])
-        end = start + planned.duration + window
-        spin_until(lambda: _stamp(recorder.states[-1]) >= end,
-                   planned.duration + window + CONNECT_TIMEOUT, 'the move did not end')
-    t = np.array([_stamp(m) for m in recorder.states]) - start
-    q = np.array([m.position for m in recorder.states])
-    return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:], recorder.peak_acceleration,
-               swing_after(t, q[:, 1:], planned.duration, window), window,
+        t, q, _ = _record_move(rig, Float64(data=float(goal)), 1, planned.duration, window)
+    return Run(shaper.method, planned.duration, t, q[:, 0], q[:, 1:],
+               rig.recorder.peak_acceleration, swing_after(t, q[:, 1:], planned.duration,
+                                                           window), window,
                rig.plant_clock.left_out, plant.input)
+
+
+def run_move_xy(context, shaper: XYShaperConfig, plant: PlantConfig, planner, goal,
+                window: float = SWING_WINDOW, namespace: str = '/demo', stop=None) -> XYRun:
+    """Run one two-axis move of the real nodes in closed loop, in real time, and measure it.
+
+    The two-axis form of :func:`run_move`: a ``shaper_xy`` and a plant of two axes
+    (:func:`_rig`); the recorder sends ``goal_xy`` and keeps ``joint_states``, from which
+    the trolley's path, the load's (the lowest mass, :func:`~.plant.xy.load_position`)
+    and both planes' cable angles are measured (:func:`~.analysis_xy.measure_xy`).
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+        An initialised context.
+    shaper : XYShaperConfig
+        Parameters of the ``shaper_xy`` node.
+    plant : PlantConfig
+        Parameters of the ``plant`` node: ``axes`` 2, its initial positions the shaper's.
+    planner : XYPlanner or PerAxisPlanner
+        The planner of ``shaper`` (:func:`~.planners.xy.build`), designed by the caller.
+    goal : array_like
+        Target (x, y) [m], not the shaper's ``initial_position``.
+    window : float
+        Time after the end of the move over which the swing is measured [s].
+    namespace : str
+        Namespace of the nodes and so of their topics.
+    stop : threading.Event, optional
+        Ends the run early when set.
+
+    Returns
+    -------
+    XYRun
+        The record from the move's start through the window, and its figures; the
+        trolley's deviation over the recorded samples.
+
+    Raises
+    ------
+    ValueError
+        A plant that does not have two axes.
+    RuntimeError
+        If the nodes do not connect or the trolley does not start moving in time.
+    KeyboardInterrupt
+        When ``stop`` is set.
+
+    """
+    start = tuple(axis.initial_position for axis in shaper.axes)
+    planned = planner.plan(start, goal)
+    with _rig(context, shaper, plant, planner, namespace, stop) as rig:
+        t, q, v = _record_move(rig, Point(x=float(goal[0]), y=float(goal[1])), 2,
+                               planned.duration, window)
+    gantry = Gantry(plant_from_config(plant), 2)
+    states = gantry.states_of(q, v)  # (K, 2, 2 + 2N): the planar states of x and y
+    pendulum = gantry.plant.pendulum
+    n = pendulum.n
+    return measure_xy(planner, planned.duration, t, states[:, :, 0],
+                      load_position(pendulum, states[:, 0], states[:, 1]),
+                      states[:, 0, 2:2 + n], states[:, 1, 2:2 + n], start, goal, window,
+                      left_out=rig.plant_clock.left_out, input=plant.input)
+
+
+def _moving(msg: JointState, axes: int) -> bool:
+    return any(v != 0.0 for v in msg.velocity[:axes])
+
+
+def _record_move(rig: _Rig, goal, axes: int, duration: float, window: float):
+    """Send ``goal``; return t [s], positions and velocities of joint_states (K, names).
+
+    The move starts with the last state at rest before any trolley velocity, and the
+    record runs ``duration + window`` from there, on the plant's clock.
+    """
+    recorder, spin_until = rig.recorder, rig.spin_until
+    del recorder.states[:-1]  # the last rest state before the goal
+    recorder.goal.publish(goal)
+    spin_until(lambda: _moving(recorder.states[-1], axes),
+               CONNECT_TIMEOUT, 'the trolley did not start moving')
+    first = next(i for i, m in enumerate(recorder.states) if _moving(m, axes))
+    start = _stamp(recorder.states[first - 1])
+    end = start + duration + window
+    spin_until(lambda: _stamp(recorder.states[-1]) >= end,
+               duration + window + CONNECT_TIMEOUT, 'the move did not end')
+    t = np.array([_stamp(m) for m in recorder.states]) - start
+    return (t, np.array([m.position for m in recorder.states]),
+            np.array([m.velocity for m in recorder.states]))
 
 
 def run_joystick(context, shaper: ShaperConfig, plant: PlantConfig, planner,
@@ -380,11 +487,11 @@ def run_joystick(context, shaper: ShaperConfig, plant: PlantConfig, planner,
                                 rig.clock.left_out)
 
 
-def _overrides(cfg) -> list[Parameter]:
+def _overrides(values: dict) -> list[Parameter]:
     # The nodes declare with dynamic typing and check the values themselves, so rclpy's
     # inference of the type is enough; the tuples of a config become lists.
     return [Parameter(k, value=list(v) if isinstance(v, tuple) else v)
-            for k, v in dataclasses.asdict(cfg).items()]
+            for k, v in values.items()]
 
 
 def _stamp(msg: JointState) -> float:
