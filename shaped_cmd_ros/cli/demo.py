@@ -12,6 +12,8 @@ rig. ``--input`` chooses what the plant follows: the ``setpoint`` stream, the sh
 ``joint_trajectory`` sampled on the plant's clock, or ``both`` (the default: one table
 each).
 
+With ``--goal-xy X Y`` it runs the two-axis form instead (``shaper_xy`` and a plant of
+two axes, straight-line PIC against per-axis TORB): see :mod:`shaped_cmd_ros.cli.demo_xy`.
 With ``--joystick`` it runs a scripted joystick on the operator assist instead, against
 the unshaped ramp: see :mod:`shaped_cmd_ros.cli.demo_joystick`. With ``--workflow`` it
 runs the identification workflow instead (a test move, its modes identified, designs at
@@ -38,6 +40,7 @@ from ..config import (
     ConfigError,
     PlantConfig,
     ShaperConfig,
+    arguments_outside_ros,
     parse_ros_args,
     ros_args_without_parameters,
 )
@@ -61,6 +64,12 @@ def _parser() -> argparse.ArgumentParser:
         'nodes after --ros-args, as for shaper_node and plant_node).')
     p.add_argument('--goal', type=float, default=None,
                    help='target position [m] (default: 1.0 m from initial_position)')
+    p.add_argument('--goal-xy', type=float, nargs=2, metavar=('X', 'Y'), default=None,
+                   help='a two-axis move to (x, y) [m] instead: the shaper_xy node and a '
+                   'plant of axes 2 (parameters as in config/xy_gantry.yaml), by default '
+                   'per-axis torb and the configured method; the table gives the trolley\'s '
+                   "and the load's distance from the straight line and the swing in each "
+                   'plane, closed loop and offline, and --plot draws the top view')
     p.add_argument('--methods', default=None,
                    help='comma-separated methods (default: ' + ','.join(DEFAULT_METHODS)
                    + '; with --joystick: torb and the configured method)')
@@ -135,19 +144,33 @@ def _table(runs: list[Run]) -> str:
     return '\n'.join(lines)
 
 
+def _check_window(window: float) -> None:
+    if not (np.isfinite(window) and window > 0.0):
+        raise ConfigError('--window', f'must be > 0 s, got {window:g}')
+
+
 def run(argv) -> int:
     """Run the demo on ``argv`` (without the program name); return the exit code."""
     began = time.monotonic()
-    shaper_values, rest = parse_ros_args(argv, 'shaper')
+    args = _parser().parse_args(arguments_outside_ros(argv))
+    methods = None if args.methods is None else _methods(args.methods)
+    if args.joystick and args.workflow:
+        raise ConfigError('--joystick', 'one of --joystick and --workflow, not both')
+    if args.goal_xy is not None:  # the nodes shaper_xy and a plant of two axes
+        other = '--joystick' if args.joystick else '--workflow' if args.workflow else None
+        if other:
+            raise ConfigError('--goal-xy', f'is the two-axis move demo: leave out {other}')
+        _check_window(args.window)
+        from .demo_xy import run as run_xy_demo
+        code = run_xy_demo(argv, args, methods)
+        print(f'demo took {time.monotonic() - began:.1f} s')
+        return code
+    shaper_values, _ = parse_ros_args(argv, 'shaper')
     plant_values, _ = parse_ros_args(argv, 'plant')
-    args = _parser().parse_args(rest)
     cfg = ShaperConfig.from_values(shaper_values, any_method=True)  # each method its options
     if args.drive is not None:
         plant_values = {**plant_values, 'drive': args.drive}
     plant_cfg = PlantConfig.from_values(plant_values)
-    methods = None if args.methods is None else _methods(args.methods)
-    if args.joystick and args.workflow:
-        raise ConfigError('--joystick', 'one of --joystick and --workflow, not both')
     if args.joystick:  # no goal, window or input: the script and its limits instead
         from .demo_joystick import run as run_joystick_demo
         code = run_joystick_demo(argv, args, methods, cfg, plant_cfg)
@@ -157,8 +180,7 @@ def run(argv) -> int:
     goal = cfg.initial_position + 1.0 if args.goal is None else args.goal
     if not np.isfinite(goal) or not cfg.within_limits(goal):
         raise ConfigError('--goal', f'{goal:g} m is not finite or outside position_limits')
-    if not (np.isfinite(args.window) and args.window > 0.0):
-        raise ConfigError('--window', f'must be > 0 s, got {args.window:g}')
+    _check_window(args.window)
     if goal == cfg.initial_position:
         raise ConfigError('--goal', f'{goal:g} m is where the move starts: nothing to compare')
     if args.workflow:

@@ -27,19 +27,24 @@ NODE_NAME = 'shaper_xy'
 CSV_HEADER = 't,x,y,vx,vy,ax,ay'
 
 
-def _config(argv, any_method: bool) -> XYShaperConfig:
+def config_of(argv, any_method: bool, tool: str = 'design --goal-xy') -> XYShaperConfig:
+    """Return the ``shaper_xy`` parameters of the command line, validated.
+
+    A missing required parameter names the section to give (``tool`` says who reads it).
+    """
     values, _ = parse_ros_args(argv, NODE_NAME)
     try:
         return XYShaperConfig.from_values(values, any_method=any_method)
     except ConfigError as exc:
         if not exc.reason.startswith('is required'):
             raise
-        raise ConfigError(exc.name, f'{exc.reason}: design --goal-xy reads the parameters '
+        raise ConfigError(exc.name, f'{exc.reason}: {tool} reads the parameters '
                           f'of the node {NODE_NAME} (a /**/{NODE_NAME} section, as in '
                           'config/xy_gantry.yaml)') from None
 
 
-def _goal(args, cfg: XYShaperConfig) -> tuple[float, float]:
+def goal_of(args, cfg: XYShaperConfig) -> tuple[float, float]:
+    """Return ``--goal-xy`` [m], finite and within each axis's ``position_limits``."""
     if args.goal is not None:
         raise ConfigError('--goal', 'is the one-axis goal: use --goal-xy X Y alone')
     goal = tuple(args.goal_xy)
@@ -52,11 +57,13 @@ def _goal(args, cfg: XYShaperConfig) -> tuple[float, float]:
     return goal
 
 
-def _start(cfg: XYShaperConfig) -> tuple[float, float]:
+def start_of(cfg: XYShaperConfig) -> tuple[float, float]:
+    """Return ``initial_position`` (x, y) [m]."""
     return cfg.x.initial_position, cfg.y.initial_position
 
 
-def _path(planner) -> str:
+def path_of(planner) -> str:
+    """Return the kind of path of a two-axis planner: straight, in step or per axis."""
     if planner.straight:
         return 'straight'
     return 'in step' if isinstance(planner, XYPlanner) else 'per axis'
@@ -111,7 +118,7 @@ def _compare(cfg: XYShaperConfig, start, goal) -> tuple[list[dict], dict]:
             rows.append({'method': method, 'error': str(exc)})
             continue
         moves[method] = planner.plan(start, goal)
-        rows.append({**xy_summary(planner, moves[method], c), 'path': _path(planner)})
+        rows.append({**xy_summary(planner, moves[method], c), 'path': path_of(planner)})
     torb = next((r['move_time'] for r in rows if r['method'] == 'torb' and 'error' not in r),
                 None)
     for r in rows:
@@ -139,9 +146,9 @@ def run_xy(argv, args) -> int:
     """Run ``design --goal-xy`` on ``argv`` and its parsed options ``args``."""
     if args.compare and args.csv:
         raise ConfigError('--csv', 'writes one move: leave out --compare')
-    cfg = _config(argv, any_method=args.compare)
-    goal = _goal(args, cfg)
-    start = _start(cfg)
+    cfg = config_of(argv, any_method=args.compare)
+    goal = goal_of(args, cfg)
+    start = start_of(cfg)
     if args.compare:
         rows, moves = _compare(cfg, start, goal)
         if args.json:
@@ -154,7 +161,7 @@ def run_xy(argv, args) -> int:
         return 0
     planner = build(*cfg.axes)
     move = planner.plan(start, goal)
-    summary = {**xy_summary(planner, move, cfg), 'path': _path(planner)}
+    summary = {**xy_summary(planner, move, cfg), 'path': path_of(planner)}
     if args.plot:
         _plot(args.plot, [_trace(planner.method, move, cfg)], cfg, start, goal, 'every mode')
     if args.csv:
