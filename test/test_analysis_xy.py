@@ -19,6 +19,7 @@ from shaped_cmd_ros.analysis_xy import (
     across_line,
     design_swing,
     line_deviation,
+    measure_xy,
     peak_acceleration,
     simulate_xy_run,
     swing_after_xy,
@@ -225,3 +226,23 @@ def test_xy_run_record_is_consistent():
     assert run.t[-1] >= move.duration + WINDOW and run.phi.shape == (run.t.size, RIG.n)
     assert run.load_deviation == pytest.approx(np.max(across_line(run.load, START, DIAGONAL)))
     assert run.swing == swing_after_xy(run.t, run.phi, run.psi, move.duration, WINDOW)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), goal=st.tuples(coordinate, coordinate))
+def test_a_record_is_measured_over_its_samples(seed, goal):
+    """Without the planned path the trolley's deviation is the samples' largest, no bound."""
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0.0, 3.0, 50))
+    trolley, load = rng.normal(size=(50, 2)), rng.normal(size=(50, 2))
+    phi, psi = rng.normal(size=(50, 3)), rng.normal(size=(50, 2))
+    run = measure_xy(planner('torb'), 1.5, t, trolley, load, phi, psi, START, goal, 1.0,
+                     left_out=0.25, input='trajectory')
+    d = across_line(trolley, START, goal)
+    assert run.trolley_deviation.value == np.max(d)
+    assert run.trolley_deviation.time == t[np.argmax(d)]
+    assert math.isnan(run.trolley_deviation.bound)
+    assert run.load_deviation == np.max(across_line(load, START, goal))
+    assert run.swing == swing_after_xy(t, phi, psi, 1.5, 1.0)
+    assert (run.method, run.straight, run.left_out, run.input) == ('torb', False, 0.25,
+                                                                   'trajectory')

@@ -18,7 +18,7 @@ ratio to per-axis TORB's. Then the offline twin's figures for the same planned m
 (:func:`~shaped_cmd_ros.analysis_xy.simulate_xy_run`: the exact move sampled at the
 plant's rate on the same pendulum, ideal drive, no stream and no timing), so that closed
 loop and exact can be compared. ``--plot`` draws the top view of the recorded paths and
-the swings (:func:`~shaped_cmd_ros.plot.plot_top_view`).
+the swings (:func:`~shaped_cmd_ros.plot.plot_top_view`; of the first input's runs).
 
 Parameters: the ``shaper_xy`` section (:data:`~shaped_cmd_ros.config.XY_SHAPER_PARAMS`)
 and a ``plant`` section with ``axes: 2`` whose ``initial_position`` and
@@ -115,15 +115,16 @@ def _tables(runs: list[XYRun], paths: dict) -> str:
 
 
 def _plot(path: str, runs: list[XYRun], start, goal) -> None:
+    """Draw the top view of the runs of the first plant input (the others' look the same)."""
     from ..plot import Trace, plot_top_view
 
-    several = len({r.input for r in runs}) > 1
-    traces = [Trace(f'{r.method} ({r.input})' if several else r.method, r.t, r.trolley,
-                    r.load, np.degrees(r.phi), np.degrees(r.psi), r.move_time) for r in runs]
+    shown = runs[0].input
+    traces = [Trace(r.method, r.t, r.trolley, r.load, np.degrees(r.phi), np.degrees(r.psi),
+                    r.move_time) for r in runs if r.input == shown]
     plot_top_view(path, traces, start, goal, 'cable angle [deg]',
                   load_label='load (lowest mass)',
-                  title='closed loop over the topics: shaper_xy -> plant (axes 2) -> '
-                  'joint_states; load = trolley + sum l_j sin(theta_j) per plane')
+                  title=f'closed loop over the topics: shaper_xy -> plant (axes 2, input '
+                  f'{shown}) -> joint_states; load = trolley + sum l_j sin(theta_j) per plane')
 
 
 def run(argv, args, methods: list[str] | None) -> int:
