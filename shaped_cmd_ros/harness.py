@@ -63,9 +63,11 @@ CONNECT_TIMEOUT = 10.0
 RUN_TIMEOUT = 60.0
 #: Period of the recorder's timer that sends a joystick script's requests [s].
 PLAY_TICK = 0.01
-# Every joint_states message is one plant step: a queue of a few hundred milliseconds of
-# them survives a stalled callback without losing any.
-RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# Every joint_states message is one plant step, and a plant following a trajectory
+# catches up on up to MAX_TRAJECTORY_CATCH_UP (1 s) of them in one burst: twice that at
+# up to 2 kHz, so that no burst pushes out a step the recorder has not taken yet.
+RECORD_QOS = QoSProfile(depth=round(4000 * MAX_TRAJECTORY_CATCH_UP),
+                        reliability=ReliabilityPolicy.RELIABLE)
 
 
 class Recorder(Node):
