@@ -44,29 +44,50 @@ def summarize(planner, move, modes: Modes, rate: float) -> dict:
     velocity change the move makes; sampled signal, actuator hold between samples): it
     includes the sampling error.
     """
+    f = move_figures(move, modes, rate)
+    return {
+        'method': planner.method,
+        'command_length': float(planner.command_length),
+        'move_time': f['move_time'],
+        'start': f['start'],
+        'goal': f['goal'],
+        'distance': f['distance'],
+        'peak_acceleration': f['peak_acceleration'],
+        'peak_velocity': f['peak_velocity'],
+        'cruise_velocity': f['cruise_velocity'],
+        'design_cruise_velocity': float(planner.cruise_velocity),
+        'peak_jerk_sampled': f['peak_jerk_sampled'],
+        'residual_percent': f['residual_percent'],
+        'natural_frequencies': modes.omega.tolist(),
+        'damping_ratios': modes.zeta.tolist(),
+        'sample_rate': rate,
+        'samples': f['samples'],
+    }
+
+
+def move_figures(move, modes: Modes, rate: float) -> dict:
+    """Return the figures of one move (one axis) sampled at ``rate`` [Hz].
+
+    ``start``, ``goal``, ``distance`` [m], ``move_time`` [s], the sampled peaks
+    (``peak_acceleration``, ``peak_velocity``, ``peak_jerk_sampled``), ``cruise_velocity``
+    (:func:`cruise_of`), ``residual_percent`` (see :func:`summarize`) and ``samples``.
+    """
     t = sample_times(move.duration, rate)
-    p, v, a = move.sample(t)
+    _, v, a = move.sample(t)
     jerk = np.abs(np.diff(a)) * rate
-    peak_v = float(np.max(np.abs(v))) if t.size else 0.0
     cruise = cruise_of(move)
     res = (residual(a, 1.0 / rate, modes, velocity=cruise) if cruise > 0.0
            else np.zeros(len(modes)))
     return {
-        'method': planner.method,
-        'command_length': float(planner.command_length),
-        'move_time': move.duration,
         'start': move.position,
         'goal': move.end_position,
         'distance': move.end_position - move.position,
+        'move_time': move.duration,
         'peak_acceleration': float(np.max(np.abs(a))) if t.size else 0.0,
-        'peak_velocity': peak_v,
-        'cruise_velocity': cruise,
-        'design_cruise_velocity': float(planner.cruise_velocity),
+        'peak_velocity': float(np.max(np.abs(v))) if t.size else 0.0,
         'peak_jerk_sampled': float(np.max(jerk)) if jerk.size else 0.0,
+        'cruise_velocity': cruise,
         'residual_percent': float(100.0 * np.max(res)),
-        'natural_frequencies': modes.omega.tolist(),
-        'damping_ratios': modes.zeta.tolist(),
-        'sample_rate': rate,
         'samples': int(t.size),
     }
 

@@ -21,13 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import cruise_of, sample_times
+from .analysis import move_figures, sample_times
 from .modes import Modes
 from .move import Move, ShapedSegment
 from .plant.drive import Plant
 from .plant.pendulum import Pendulum, split_state
 from .plant.xy import load_position
-from .residual import modal_response, residual
+from .residual import modal_response
 from .runs import swing_after
 
 #: Default bound [m] on how much of the trolley's deviation the grid of
@@ -172,22 +172,18 @@ def axis_summary(move: Move, modes: Modes, rate: float, max_velocity: float,
     of what an unshaped velocity step of its cruise speed leaves (the README's measure;
     the signal held between samples, as :func:`.analysis.summarize` takes it).
     """
-    t = sample_times(move.duration, rate)
-    _, v, a = move.sample(t)
-    cruise = cruise_of(move)
-    res = (residual(a, 1.0 / rate, modes, velocity=cruise) if cruise > 0.0
-           else np.zeros(len(modes)))
+    f = move_figures(move, modes, rate)
     return {
-        'start': move.position,
-        'goal': move.end_position,
-        'distance': move.end_position - move.position,
-        'move_time': move.duration,
-        'peak_acceleration': float(np.max(np.abs(a))),
+        'start': f['start'],
+        'goal': f['goal'],
+        'distance': f['distance'],
+        'move_time': f['move_time'],
+        'peak_acceleration': f['peak_acceleration'],
         'max_acceleration': max_acceleration,
-        'peak_velocity': float(np.max(np.abs(v))),
+        'peak_velocity': f['peak_velocity'],
         'max_velocity': max_velocity,
-        'cruise_velocity': cruise,
-        'residual_percent': float(100.0 * np.max(res)),
+        'cruise_velocity': f['cruise_velocity'],
+        'residual_percent': f['residual_percent'],
     }
 
 
