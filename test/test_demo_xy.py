@@ -115,3 +115,20 @@ def test_a_one_axis_params_file_names_the_missing_section(capsys):
     code = demo.main(['--goal-xy', '0.4', '0.3', '--ros-args', '--params-file', QUINTUPLE])
     err = capsys.readouterr().err
     assert code == 2 and 'no section for /shaper_xy' in err and len(err.splitlines()) == 1
+
+
+def test_the_installed_demo_takes_goal_xy(tmp_path):
+    """Where ``ros2 run`` finds it: the two-axis form is wired into the installed demo.
+
+    A goal outside the shaper's position_limits is refused before any node starts: one
+    error line naming the axis, exit code 2 (a closed-loop run is the slow test above).
+    """
+    import subprocess
+
+    result = subprocess.run(
+        [installed.executable('demo'), '--goal-xy', '0.4', '9.0', '--ros-args',
+         '--params-file', GANTRY, '-p', 'position_limits:=[-1.0, 1.0, -1.0, 1.0]'],
+        env=installed.env(), cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('demo: error:') and 'axis y' in lines[0]
