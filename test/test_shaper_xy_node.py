@@ -305,6 +305,24 @@ def test_parameter_changes_are_designed_before_they_are_accepted(make_node, manu
     assert names.successful and node.config.joint_names == ('bridge', 'trolley')
 
 
+def test_one_number_is_taken_for_both_axes_at_start_up_and_at_run_time(make_node):
+    """A double for a ``one_for_all`` list is the list of that value, a double[].
+
+    As ``max_acceleration: 0.9`` in YAML gives it at start-up, and ``ros2 param set
+    max_velocity 0.2`` at run time.
+    """
+    node = make_node(max_acceleration=0.5)
+    value = node.get_parameter('max_acceleration')
+    assert value.type_ == Parameter.Type.DOUBLE_ARRAY and list(value.value) == [0.5]
+    assert [a.max_acceleration for a in node.config.axes] == [0.5, 0.5]
+    result = node.set_parameters([Parameter('max_velocity', value=0.2)])[0]
+    assert result.successful, result.reason
+    assert list(node.get_parameter('max_velocity').value) == [0.2]
+    assert [a.max_velocity for a in node.config.axes] == [0.2, 0.2]
+    refused = node.set_parameters([Parameter('max_velocity', value='fast')])[0]
+    assert not refused.successful and "'max_velocity'" in refused.reason
+
+
 def test_goal_xy_and_setpoint_through_the_middleware(
         ros_context, spin_in_background, wait_until):
     node = ShaperXYNode(planner=planner(), context=ros_context,
