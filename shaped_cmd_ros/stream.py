@@ -17,7 +17,7 @@ import numpy as np
 
 from .move import Move, PolySegment
 from .timebase import STALL_PERIODS as STALL_PERIODS  # re-exported: the stream's policy
-from .timebase import Stalled, TimeBase
+from .timebase import StreamState, TimeBase
 
 #: Slack on ``position_limits`` for rounding in the closed-form integrals [m].
 LIMIT_TOLERANCE = 1e-9
@@ -46,7 +46,7 @@ class Setpoint:
     acceleration: float
 
 
-class Stream(Stalled):
+class Stream(StreamState):
     """The current move on a monotonic clock, sampled at the clock's present.
 
     One thread samples (the stream's) while one other thread starts or retargets moves
@@ -88,21 +88,6 @@ class Stream(Stalled):
     def _start(self) -> float:
         """Return the clock time [s] of the current move's t = 0."""
         return self._time.start
-
-    @property
-    def moving(self) -> bool:
-        """Return True while a move is in progress."""
-        return self._moving
-
-    @property
-    def move(self) -> Move:
-        """Return the current move (``Move.rest`` of the held position when idle)."""
-        return self._move
-
-    @property
-    def planner(self):
-        """Return the planner of the current move, None when idle."""
-        return self._planner if self._moving else None
 
     def sample(self) -> tuple[Setpoint, bool]:
         """Return the setpoint for the present, and True if it ended the move.

@@ -25,7 +25,7 @@ from .config import AXES
 from .move import Move, PolySegment
 from .planners.xy import XYMove
 from .stream import RETARGET_ATTEMPTS, GoalRejected, check_limits
-from .timebase import Stalled, TimeBase
+from .timebase import StreamState, TimeBase
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def check_limits_xy(move: XYMove, limits, goal) -> None:
             raise GoalRejected(f'{exc} (axis {axis})') from None
 
 
-class XYStream(Stalled):
+class XYStream(StreamState):
     """The current x-y move on a monotonic clock, sampled at the clock's present.
 
     One thread samples (the stream's) while one other thread starts or queues moves
@@ -114,24 +114,9 @@ class XYStream(Stalled):
         self.started = 0
 
     @property
-    def moving(self) -> bool:
-        """Return True while a move is in progress."""
-        return self._moving
-
-    @property
-    def move(self) -> XYMove:
-        """Return the move in progress (the rest of the held position when idle)."""
-        return self._move
-
-    @property
     def queued(self) -> XYMove | None:
         """Return the move that waits for the end of the one in progress, or None."""
         return self._next
-
-    @property
-    def planner(self):
-        """Return the planner of the move in progress, None when idle."""
-        return self._planner if self._moving else None
 
     def sample(self) -> tuple[XYSetpoint, bool]:
         """Return the setpoint for the present, and True if it ended the motion.

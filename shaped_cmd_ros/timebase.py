@@ -71,8 +71,27 @@ class TimeBase:
         return round((now - self.start) * 1e9) / 1e9
 
 
-class Stalled:
-    """The stall counts of a stream whose time base is its ``_time`` (a :class:`TimeBase`)."""
+class StreamState:
+    """What every stream reports of its state: the move, its planner, the stall counts.
+
+    A stream keeps ``_move`` (the move in progress, or the rest held when idle),
+    ``_moving``, ``_planner`` and ``_time`` (its :class:`TimeBase`).
+    """
+
+    @property
+    def moving(self) -> bool:
+        """Return True while a move is in progress."""
+        return self._moving
+
+    @property
+    def move(self):
+        """Return the move in progress (the rest of the held position when idle)."""
+        return self._move
+
+    @property
+    def planner(self):
+        """Return the planner of the move in progress, None when idle."""
+        return self._planner if self._moving else None
 
     @property
     def stalls(self) -> int:
