@@ -148,7 +148,6 @@ from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import Float64
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..config import SHAPER_PARAMS, ShaperConfig
 from ..move import Move
@@ -156,7 +155,7 @@ from ..planners import make_planner
 from ..stream import VELOCITY_CHECK_PERIOD, Setpoint, Stream, switch_time
 from .params import Topic, read_config, usage
 from .runner import run_node
-from .streaming import GOAL_QOS, SHUTDOWN_TIMEOUT, StreamingNode, duration_msg
+from .streaming import GOAL_QOS, SHUTDOWN_TIMEOUT, StreamingNode
 
 NODE_NAME = 'shaper'
 SUMMARY = 'Turns goal positions into shaped setpoints, streamed at sample_rate.'
@@ -230,16 +229,6 @@ class ShaperNode(StreamingNode):
             + (' (simulated time)' if self._sim else ''))
 
     # -- stream -----------------------------------------------------------------------
-
-    def _on_tick(self) -> None:
-        sp, ended = self.stream.sample()
-        self._last_setpoint = sp
-        self._setpoint_pub.publish(JointTrajectoryPoint(
-            positions=[sp.position], velocities=[sp.velocity],
-            accelerations=[sp.acceleration], time_from_start=duration_msg(sp.time_from_start)))
-        self._ticks += 1
-        if ended:
-            self.publish_status()
 
     def trajectory_of(self, move: Move, moving: bool):
         """Return the joint_trajectory of the move (its rest when idle): moves, names, rate."""
@@ -335,27 +324,9 @@ class ShaperNode(StreamingNode):
 
     def publish_status(self, level: bytes = DiagnosticStatus.OK, message: str = '') -> None:
         """Publish the status now (it is also published on every change and every second)."""
-        stream = self.stream
-        moving, move, last = stream.moving, stream.move, stream.last_move
-        planner = stream.planner or self._planner
-        state = 'moving' if moving else 'idle'
-        if not message:
-            message = (f'moving to {move.end_position:g} m' if moving
-                       else f'idle at {move.end_position:g} m')
-        sp = self._last_setpoint
-        values = {
-            'state': state,
-            'method': planner.method,
-            'command_length': repr(float(planner.command_length)),
-            'move_time': repr(last.duration if last is not None else 0.0),
-            'goal': repr(move.end_position),
-            'position': repr(sp.position),
-            'time_from_start': repr(sp.time_from_start),
-            'sample_rate': repr(self._config.sample_rate),
-            'stalls': str(stream.stalls),
-            'last_rejection': self._last_rejection,
-        }
-        self._publish_status_values(level, message, values)
+        goal = self.stream.move.end_position
+        self._publish_status_of(level, message, repr(goal), f'{goal:g}',
+                                repr(self._last_setpoint.position))
 
 
 def main(args=None) -> int:

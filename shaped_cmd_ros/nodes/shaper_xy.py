@@ -71,14 +71,13 @@ from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from ..config import AXES, XY_SHAPER_PARAMS, XYShaperConfig
 from ..planners import xy
 from ..stream_xy import XYSetpoint, XYStream, end_point, rest_xy
 from .params import Topic, read_config, usage
 from .runner import run_node
-from .streaming import GOAL_QOS, SHUTDOWN_TIMEOUT, StreamingNode, duration_msg
+from .streaming import GOAL_QOS, SHUTDOWN_TIMEOUT, StreamingNode
 
 NODE_NAME = 'shaper_xy'
 SUMMARY = 'Turns x-y goals into shaped setpoints of both axes, streamed at sample_rate.'
@@ -166,17 +165,6 @@ class ShaperXYNode(StreamingNode):
 
     # -- stream -----------------------------------------------------------------------
 
-    def _on_tick(self) -> None:
-        sp, ended = self.stream.sample()
-        self._last_setpoint = sp
-        self._setpoint_pub.publish(JointTrajectoryPoint(
-            positions=list(sp.position), velocities=list(sp.velocity),
-            accelerations=list(sp.acceleration),
-            time_from_start=duration_msg(sp.time_from_start)))
-        self._ticks += 1
-        if ended:
-            self.publish_status()
-
     def _on_stall(self) -> None:
         super()._on_stall()
         started = self.stream.started
@@ -259,28 +247,12 @@ class ShaperXYNode(StreamingNode):
 
     def publish_status(self, level: bytes = DiagnosticStatus.OK, message: str = '') -> None:
         """Publish the status now (it is also published on every change and every second)."""
-        stream = self.stream
-        moving, last, queued = stream.moving, stream.last_move, stream.queued
-        planner = stream.planner or self._planner
-        goal = _shown(end_point(stream.move))
-        if not message:
-            message = f'moving to {goal} m' if moving else f'idle at {goal} m'
-        sp = self._last_setpoint
-        values = {
-            'state': 'moving' if moving else 'idle',
-            'method': planner.method,
-            'command_length': repr(float(planner.command_length)),
-            'move_time': repr(last.duration if last is not None else 0.0),
-            'goal': goal,
-            'queued': '' if queued is None else _shown(end_point(queued)),
-            'position': _shown(sp.position),
-            'time_from_start': repr(sp.time_from_start),
-            'straight': 'true' if planner.straight else 'false',
-            'sample_rate': repr(self._sample_rate),
-            'stalls': str(stream.stalls),
-            'last_rejection': self._last_rejection,
-        }
-        self._publish_status_values(level, message, values)
+        queued = self.stream.queued
+        goal = _shown(end_point(self.stream.move))
+        self._publish_status_of(
+            level, message, goal, goal, _shown(self._last_setpoint.position),
+            queued='' if queued is None else _shown(end_point(queued)),
+            straight='true' if (self.stream.planner or self._planner).straight else 'false')
 
 
 def main(args=None) -> int:

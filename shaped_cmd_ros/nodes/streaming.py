@@ -74,8 +74,10 @@ class StreamingNode(TableNode):
     :meth:`_start_timers` once its publishers and subscriptions exist, and provides
     ``_config``, ``_planner``, ``_design(values)``, :meth:`publish_status`,
     ``trajectory_of(move, moving)`` (the moves of the joints, their names and the points'
-    rate [Hz] of a ``joint_trajectory``) and ``_on_tick``. The stream has ``moving``, ``planner``,
-    ``stalls``, ``stalled_time`` and ``current()`` (move, start, moving).
+    rate [Hz] of a ``joint_trajectory``) and ``_last_setpoint``. The stream has ``moving``,
+    ``move``, ``planner``, ``last_move``, ``stalls``, ``stalled_time``, ``current()`` (move,
+    start, moving) and ``sample()`` (a setpoint whose values are numbers, or tuples of one
+    per axis, and whether it ended the motion).
     """
 
     def _start_streaming(self, clock, sample_rate: float, make_stream):
@@ -339,8 +341,47 @@ class StreamingNode(TableNode):
         self._diagnostics_pub.publish(msg)
         return msg
 
-    def _publish_status_values(self, level: bytes, message: str, values: dict) -> None:
-        """Publish a status of this node with ``values`` ({key: text})."""
+    def _publish_status_of(self, level: bytes, message: str, goal: str, shown: str,
+                           position: str, **extra: str) -> None:
+        """Publish the status: the values every shaper reports, then ``extra``.
+
+        ``goal`` and ``position`` are the values' texts, ``shown`` the goal as the
+        default message (``moving to ...``, ``idle at ...``) writes it.
+        """
+        stream = self.stream
+        planner = stream.planner or self._planner
+        last = stream.last_move
+        if not message:
+            message = f'moving to {shown} m' if stream.moving else f'idle at {shown} m'
+        values = {
+            'state': 'moving' if stream.moving else 'idle',
+            'method': planner.method,
+            'command_length': repr(float(planner.command_length)),
+            'move_time': repr(last.duration if last is not None else 0.0),
+            'goal': goal,
+            'position': position,
+            'time_from_start': repr(self._last_setpoint.time_from_start),
+            **extra,
+            'sample_rate': repr(self._sample_rate),
+            'stalls': str(stream.stalls),
+            'last_rejection': self._last_rejection,
+        }
         self._status_pub.publish(DiagnosticStatus(
             level=level, name=self.get_fully_qualified_name(), message=message,
             values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+
+    def _on_tick(self) -> None:
+        sp, ended = self.stream.sample()
+        self._last_setpoint = sp
+        self._setpoint_pub.publish(JointTrajectoryPoint(
+            positions=_entries(sp.position), velocities=_entries(sp.velocity),
+            accelerations=_entries(sp.acceleration),
+            time_from_start=duration_msg(sp.time_from_start)))
+        self._ticks += 1
+        if ended:
+            self.publish_status()
+
+
+def _entries(value) -> list:
+    """Return a setpoint's value as the message's list: one entry per axis."""
+    return list(value) if isinstance(value, tuple) else [value]
