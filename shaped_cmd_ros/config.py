@@ -125,7 +125,8 @@ XY_SHAPER_PARAMS = tuple(p for p in SHAPER_PARAMS if p.name in _XY_SHARED) + (
     Param('position_limits', 'double[]', [],
           '[x_min, x_max, y_min, y_max] goal positions [m], []: none'),
     Param('joint_names', 'string[]', ['trolley_x', 'trolley_y'],
-          'joint names [x, y] in setpoint and joint_trajectory (ros2_control joints)'),
+          'joint names [x, y] of joint_trajectory (ros2_control joints); setpoint lists x, y '
+          'in this order'),
 )
 
 PLANT_PARAMS = (
