@@ -19,7 +19,14 @@ from test_move import sampling_bound
 from shaped_cmd_ros.analysis import sample_times
 from shaped_cmd_ros.config import PlantConfig, ShaperConfig, load_params_file
 from shaped_cmd_ros.planners import make_planner
-from shaped_cmd_ros.planners.xy import AxisLimits, PerAxisPlanner, XYPlanner, build, scaled
+from shaped_cmd_ros.planners.xy import (
+    AxisLimits,
+    PerAxisPlanner,
+    XYPlanner,
+    build,
+    same_design,
+    scaled,
+)
 from shaped_cmd_ros.plant.drive import Plant, Reference, Servo
 from shaped_cmd_ros.plant.pendulum import Pendulum, linearize, make_state
 from shaped_cmd_ros.plant.xy import Gantry, joint_names, load_position, simulate_xy
@@ -130,6 +137,22 @@ def test_build_shares_one_design_for_the_same_modes():
         build(CFG, CFG.for_method('torb'))
     with pytest.raises(ValueError, match='goal: expected two finite numbers'):
         xy.plan((0.0, 0.0), (1.0, math.nan))
+
+
+def test_every_option_of_the_method_decides_whether_the_design_is_shared():
+    """The registry's options of the method decide, not a list of our own.
+
+    A damping band on y alone is a design of its own (in step); other limits are not
+    (straight).
+    """
+    single = load_params_file(SINGLE, 'shaper')
+    banded = ShaperConfig.from_values({**single, 'damping_tolerance': 0.05})
+    slower = ShaperConfig.from_values({**single, 'max_velocity': 0.1})
+    assert same_design(CFG_SINGLE, slower) and build(CFG_SINGLE, slower).straight
+    assert not same_design(CFG_SINGLE, banded)
+    assert not build(CFG_SINGLE, banded).straight
+    longer = ShaperConfig.from_values({**single, 'max_command_length': 30.0})
+    assert not same_design(CFG_SINGLE, longer)
 
 
 def test_other_methods_plan_each_axis_on_its_own():

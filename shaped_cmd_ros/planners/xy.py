@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..move import Move, PolySegment, ShapedSegment
-from .registry import make_planner
+from .registry import REGISTRY, make_planner
 from .shaped import ShapedPlanner
 
 
@@ -189,22 +189,26 @@ def _point(value, name: str) -> np.ndarray:
     return point
 
 
-#: The parameters besides the modes and limits that shape a PIC/WIC design.
-DESIGN_OPTIONS = ('method', 'command_length', 'minimum_time', 'derivative_modes',
-                  'extra_frequencies', 'frequency_tolerance', 'residual_tolerance')
+def same_design(cfg_x, cfg_y) -> bool:
+    """Return True if the two axes' configurations ask for the same design.
 
-
-#: The methods whose moves keep both axes on one time base (straight or in step).
-SHAPED_METHODS = ('pic', 'wic')
+    The same method, modes and the method's own options (the registry's), and the same
+    longest command length: the limits may differ (the path's speed keeps both).
+    """
+    mx, my = cfg_x.modes, cfg_y.modes
+    return (np.array_equal(mx.omega, my.omega) and np.array_equal(mx.zeta, my.zeta)
+            and all(getattr(cfg_x, n) == getattr(cfg_y, n) for n in (
+                'method', 'max_command_length', *sorted(REGISTRY[cfg_x.method].options))))
 
 
 def build(cfg_x, cfg_y) -> XYPlanner | PerAxisPlanner:
     """Return the two-axis planner of two one-axis configurations (x, then y).
 
-    PIC and WIC: when the axes have the same modes and design options
-    (:data:`DESIGN_OPTIONS`), the x axis's design serves both (its shape and command
-    length; the y axis's limits may differ): straight-line moves; else moves in step.
-    Any other method: a :class:`PerAxisPlanner`.
+    A shaped method (a :class:`ShapedPlanner`: PIC, WIC, any family of the registry):
+    when the axes ask for the same design (:func:`same_design`), the x axis's design
+    serves both (its shape and command length; the y axis's limits may differ):
+    straight-line moves; else moves in step. Any other method: a
+    :class:`PerAxisPlanner`.
 
     Raises
     ------
@@ -217,14 +221,11 @@ def build(cfg_x, cfg_y) -> XYPlanner | PerAxisPlanner:
     if cfg_x.method != cfg_y.method:
         raise ValueError(f'the axes have different methods: {cfg_x.method!r} and '
                          f'{cfg_y.method!r}')
-    if cfg_x.method not in SHAPED_METHODS:
-        return PerAxisPlanner(make_planner(cfg_x), make_planner(cfg_y))
-    limits = tuple(AxisLimits(c.max_velocity, c.max_acceleration) for c in (cfg_x, cfg_y))
     x = make_planner(cfg_x)
-    mx, my = cfg_x.modes, cfg_y.modes
-    same = (np.array_equal(mx.omega, my.omega) and np.array_equal(mx.zeta, my.zeta)
-            and all(getattr(cfg_x, n) == getattr(cfg_y, n) for n in DESIGN_OPTIONS))
-    return XYPlanner(x, x if same else make_planner(cfg_y), limits)
+    if not isinstance(x, ShapedPlanner):
+        return PerAxisPlanner(x, make_planner(cfg_y))
+    limits = tuple(AxisLimits(c.max_velocity, c.max_acceleration) for c in (cfg_x, cfg_y))
+    return XYPlanner(x, x if same_design(cfg_x, cfg_y) else make_planner(cfg_y), limits)
 
 
 def from_config(cfg) -> XYPlanner | PerAxisPlanner:
