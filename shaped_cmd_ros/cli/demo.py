@@ -72,7 +72,7 @@ def _parser() -> argparse.ArgumentParser:
                    'plane, closed loop and offline, and --plot draws the top view')
     p.add_argument('--methods', default=None,
                    help='comma-separated methods (default: ' + ','.join(DEFAULT_METHODS)
-                   + '; with --joystick: torb and the configured method)')
+                   + '; with --joystick or --goal-xy: torb and the configured method)')
     p.add_argument('--plot', metavar='FILE.png', default='demo.png',
                    help='figure of trolley position and angles per method (default: '
                    '%(default)s in the current directory)')
