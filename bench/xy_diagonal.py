@@ -2,7 +2,8 @@
 
 The shaper is the ``shaper_xy`` section of ``config/xy_gantry.yaml``, the load the
 ``plant`` section of ``config/quintuple_pendulum.yaml`` in both planes (two planar
-pendulums, :func:`shaped_cmd_ros.plant.xy.simulate_xy`), offline at 1 kHz. For each
+pendulums under the ideal drive, :func:`shaped_cmd_ros.analysis_xy.simulate_xy_run`),
+offline at 1 kHz. For each
 method: the move time, the largest distance of trolley and load from the straight line,
 and the swing after the stop (largest |angle| of any cable in each plane over the window),
 with the ratios to per-axis TORB. ``test_analysis_xy.py`` checks the PIC, TORB and ZV
