@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .move import Move, PolySegment
-from .timebase import STALL_PERIODS as STALL_PERIODS  # re-exported: the stream's policy
 from .timebase import StreamState, TimeBase
 
 #: Slack on ``position_limits`` for rounding in the closed-form integrals [m].

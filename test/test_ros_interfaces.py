@@ -25,14 +25,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from shaped_cmd_ros import stream
+from shaped_cmd_ros import timebase
 from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.design import DesignError
 from shaped_cmd_ros.nodes.plant import MAX_CATCH_UP, PlantNode
 from shaped_cmd_ros.nodes.shaper import ShaperNode
 from shaped_cmd_ros.nodes.streaming import trajectory_message
 from shaped_cmd_ros.planners import make_planner
-from shaped_cmd_ros.stream import STALL_PERIODS
+from shaped_cmd_ros.timebase import STALL_PERIODS
 from shaped_cmd_ros.trajectory import points
 
 pytestmark = pytest.mark.ros
@@ -335,7 +335,7 @@ def test_the_shaper_publishes_each_move_as_a_joint_trajectory(
         ros_context, spin_in_background, wait_until, monkeypatch):
     # No stall of the stream here (a busy machine makes some in-process), so that every
     # message is a move's own; the re-sent ones are the simulated-time test's.
-    monkeypatch.setattr(stream, 'STALL_PERIODS', 10 ** 9)
+    monkeypatch.setattr(timebase, 'STALL_PERIODS', 10 ** 9)
     node = ShaperNode(context=ros_context, parameter_overrides=overrides(
         SHAPER, joint_name='bridge_x', trajectory_rate=50.0))
     spin_in_background(node.stream_node)

@@ -15,7 +15,8 @@ from shaped_cmd_ros.config import ShaperConfig, load_params_file
 from shaped_cmd_ros.move import Move, PolySegment
 from shaped_cmd_ros.planners import make_planner
 from shaped_cmd_ros.residual import residual
-from shaped_cmd_ros.stream import STALL_PERIODS, GoalRejected, Setpoint, Stream
+from shaped_cmd_ros.stream import GoalRejected, Setpoint, Stream
+from shaped_cmd_ros.timebase import STALL_PERIODS
 
 QUINTUPLE = os.path.join(installed.CONFIG, 'quintuple_pendulum.yaml')
 CFG = ShaperConfig.from_values(load_params_file(QUINTUPLE, 'shaper'))

@@ -75,7 +75,7 @@ that planning a goal on the main thread never holds it up; a design (a parameter
 seconds for a band design) runs in a design process of its own
 (:class:`~shaped_cmd_ros.worker.DesignWorker`), where it cannot hold the interpreter lock
 that the stream's thread needs. A stall of the stream itself (more than
-:data:`~shaped_cmd_ros.stream.STALL_PERIODS` periods between samples) pauses the move
+:data:`~shaped_cmd_ros.timebase.STALL_PERIODS` periods between samples) pauses the move
 instead of jumping: see :meth:`~shaped_cmd_ros.stream.Stream.sample`.
 
 Goals
