@@ -31,8 +31,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
-from rclpy.signals import SignalHandlerOptions
 
 from ..config import (
     DRIVES,
@@ -42,14 +40,12 @@ from ..config import (
     ShaperConfig,
     arguments_outside_ros,
     parse_ros_args,
-    ros_args_without_parameters,
 )
-from ..design import DesignError
 from ..harness import SWING_WINDOW, Run, run_move
 from ..joystick import LIMITS as JOYSTICK_LIMITS
-from ..nodes.runner import stop_on_signals
 from ..planners import METHODS, make_planner
 from ..workflow import BAND, FREE_RESPONSE, TEST_MOVE
+from .loop import closed_loop, design_each
 from .tool import run_tool
 
 REFERENCE = 'torb'
@@ -188,12 +184,8 @@ def run(argv) -> int:
         code = run_workflow_demo(argv, args, cfg, plant_cfg, goal)
         print(f'demo took {time.monotonic() - began:.1f} s')
         return code
-    planners, notes = {}, []
-    for method in methods or DEFAULT_METHODS:
-        try:
-            planners[method] = make_planner(cfg.for_method(method))
-        except DesignError as exc:
-            notes.append(f'{method}: skipped: {exc}')
+    planners, notes = design_each(methods or DEFAULT_METHODS,
+                                  lambda method: make_planner(cfg.for_method(method)))
     namespace = f'/demo_{os.getpid()}'
     print(f'closed loop over ROS topics (namespace {namespace}) in real time, less the stalls '
           f'of the process: shaper at {cfg.sample_rate:g} Hz -> setpoint -> '
@@ -201,23 +193,15 @@ def run(argv) -> int:
           f'move {cfg.initial_position:g} m -> {goal:g} m; swing = max |theta_i| over the '
           f'{args.window:g} s after the move', flush=True)
     runs, left_out = [], 0.0
-    with stop_on_signals() as stop:
-        # Warnings and errors only, unless the command line sets --log-level (it comes later).
-        rclpy.init(args=['demo', '--ros-args', '--log-level', 'warn',
-                         *ros_args_without_parameters(argv)],
-                   signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            for plant_input, (method, planner) in itertools.product(inputs, planners.items()):
-                print(f'  {method} ({plant_input}) ...', end=' ', flush=True)
-                r = run_move(rclpy.get_default_context(),
-                             cfg.for_method(method),
-                             dataclasses.replace(plant_cfg, input=plant_input), planner,
-                             goal, args.window, namespace, stop)
-                print(f'swing {np.degrees(r.swing):.3f} deg', flush=True)
-                left_out += r.left_out
-                runs.append(r)
-        finally:
-            rclpy.try_shutdown()
+    with closed_loop(argv) as (context, stop):
+        for plant_input, (method, planner) in itertools.product(inputs, planners.items()):
+            print(f'  {method} ({plant_input}) ...', end=' ', flush=True)
+            r = run_move(context, cfg.for_method(method),
+                         dataclasses.replace(plant_cfg, input=plant_input), planner, goal,
+                         args.window, namespace, stop)
+            print(f'swing {np.degrees(r.swing):.3f} deg', flush=True)
+            left_out += r.left_out
+            runs.append(r)
     print()
     if runs:
         print(_tables(runs))

@@ -29,10 +29,9 @@ import numpy as np
 
 from .. import joystick
 from ..config import ConfigError, PlantConfig, ShaperConfig
-from ..design import DesignError
 from ..harness import run_joystick
 from ..planners import make_planner
-from .demo_workflow import closed_loop
+from .loop import closed_loop, design_each
 
 REFERENCE = 'torb'
 
@@ -116,13 +115,12 @@ def run(argv, args, methods: list[str] | None, cfg: ShaperConfig,
     except ValueError as exc:
         raise ConfigError('velocity_timeout', str(exc)) from None
     plant_cfg = dataclasses.replace(plant_cfg, input='setpoint')
-    planners, notes = {}, []
-    for method in methods_of(methods, cfg):
+
+    def design(method):
         shaper = dataclasses.replace(cfg.for_method(method), position_limits=limits)
-        try:
-            planners[method] = shaper, make_planner(shaper)
-        except DesignError as exc:
-            notes.append(f'{method}: skipped: {exc}')
+        return shaper, make_planner(shaper)
+
+    planners, notes = design_each(methods_of(methods, cfg), design)
     namespace = f'/demo_{os.getpid()}'
     print(f'joystick, closed loop over ROS topics (namespace {namespace}) in real time, less '
           f'the stalls of the process: requests on velocity_command every {joystick.REPEAT:g} '

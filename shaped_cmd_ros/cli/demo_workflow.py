@@ -15,34 +15,17 @@ on the 12 m crane (a test move and five moves of about 10 s, each with 12 s of s
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 
 import numpy as np
-import rclpy
-from rclpy.signals import SignalHandlerOptions
 
-from ..config import ConfigError, PlantConfig, ShaperConfig, ros_args_without_parameters
+from ..config import ConfigError, PlantConfig, ShaperConfig
 from ..harness import run_move
 from ..identify import IdentifyError
-from ..nodes.runner import stop_on_signals
 from ..plant.drive import plant_from_config
 from ..workflow import Runner, modes_text, run_workflow, settle_time, table
-
-
-@contextlib.contextmanager
-def closed_loop(argv):
-    """Initialise rclpy for the demo's runs; yield (context, stop event); shut down."""
-    with stop_on_signals() as stop:
-        # Warnings and errors only, unless the command line sets --log-level (it comes later).
-        rclpy.init(args=['demo', '--ros-args', '--log-level', 'warn',
-                         *ros_args_without_parameters(argv)],
-                   signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            yield rclpy.get_default_context(), stop
-        finally:
-            rclpy.try_shutdown()
+from .loop import closed_loop
 
 
 def closed_loop_runner(context, plant: PlantConfig, namespace: str, stop) -> Runner:

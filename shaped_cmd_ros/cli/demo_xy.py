@@ -39,13 +39,12 @@ import numpy as np
 
 from ..analysis_xy import DEVIATION_TOLERANCE, XYRun, simulate_xy_run
 from ..config import INPUTS, ConfigError, PlantConfig, parse_ros_args
-from ..design import DesignError
 from ..harness import run_move_xy
 from ..planners.xy import build
 from ..plant.drive import plant_from_config
 from .demo_joystick import REFERENCE
-from .demo_workflow import closed_loop
 from .design_xy import config_of, goal_of, path_of, start_of
+from .loop import closed_loop, design_each
 
 TOOL = 'demo --goal-xy'
 
@@ -140,15 +139,15 @@ def run(argv, args, methods: list[str] | None) -> int:
                           'compare')
     plant_cfg = plant_of(argv, args.drive, start)
     inputs = INPUTS if args.input == 'both' else (args.input,)
-    configs, planners, paths, notes = {}, {}, {}, []
-    for method in methods or dict.fromkeys([REFERENCE, cfg.x.method]):
-        try:
-            configs[method] = cfg.for_method(method)
-            planners[method] = build(*configs[method].axes)
-        except (ConfigError, DesignError) as exc:
-            notes.append(f'{method}: skipped: {exc}')
-            continue
-        paths[method] = path_of(planners[method])
+
+    def design(method):
+        config = cfg.for_method(method)
+        return config, build(*config.axes)
+
+    designed, notes = design_each(methods or dict.fromkeys([REFERENCE, cfg.x.method]), design)
+    configs = {method: config for method, (config, _) in designed.items()}
+    planners = {method: planner for method, (_, planner) in designed.items()}
+    paths = {method: path_of(planner) for method, planner in planners.items()}
     pendulum = plant_from_config(plant_cfg).pendulum
     namespace = f'/demo_{os.getpid()}'
     distance = math.hypot(goal[0] - start[0], goal[1] - start[1])
