@@ -14,7 +14,7 @@ PACKAGE = 'shaped_cmd_ros'
 #: other module is the core and must import without rclpy.
 ROS_SIDE = ('shaped_cmd_ros.nodes', 'shaped_cmd_ros.harness', 'shaped_cmd_ros.cli.demo',
             'shaped_cmd_ros.cli.demo_workflow', 'shaped_cmd_ros.cli.demo_joystick',
-            'shaped_cmd_ros.cli.identify_live')
+            'shaped_cmd_ros.cli.identify_live', 'shaped_cmd_ros.cli.loop')
 
 
 def modules() -> dict:
