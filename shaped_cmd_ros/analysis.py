@@ -248,6 +248,14 @@ def compare(planners: dict, moves: dict, modes: Modes, rate: float,
             rows.append({'method': name, 'error': planner})
             continue
         rows.append(method_row(planner, moves[name], modes, rate, ratios))
+    return with_torb_ratio(rows)
+
+
+def with_torb_ratio(rows: list[dict]) -> list[dict]:
+    """Add ``ratio_to_torb`` (move time over TORB's, nan without it) to every row; return them.
+
+    Rows with an ``error`` (a method that could not be designed) get none.
+    """
     torb = next((r['move_time'] for r in rows if r['method'] == 'torb' and 'error' not in r),
                 None)
     for r in rows:

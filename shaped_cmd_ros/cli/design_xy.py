@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 
+from ..analysis import with_torb_ratio
 from ..analysis_xy import design_swing, xy_summary
 from ..config import ConfigError, XYShaperConfig, parse_ros_args
 from ..design import DesignError
@@ -119,12 +120,7 @@ def _compare(cfg: XYShaperConfig, start, goal) -> tuple[list[dict], dict]:
             continue
         moves[method] = planner.plan(start, goal)
         rows.append({**xy_summary(planner, moves[method], c), 'path': path_of(planner)})
-    torb = next((r['move_time'] for r in rows if r['method'] == 'torb' and 'error' not in r),
-                None)
-    for r in rows:
-        if 'error' not in r:
-            r['ratio_to_torb'] = r['move_time'] / torb if torb else float('nan')
-    return rows, moves
+    return with_torb_ratio(rows), moves
 
 
 def _print_compare(rows, start, goal) -> None:
